@@ -1,0 +1,39 @@
+# Two set-up commands for a fresh machine (see README): `make run` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+OUT ?= results/frozenlake_qlearning
+STUDY ?= studies/frozenlake_qlearning.yaml
+
+.PHONY: run test test-slow bench clean
+
+# Reinstall only when the project's dependencies change.
+$(BIN)/.installed-run: pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(BIN)/.installed-test: pyproject.toml $(BIN)/.installed-run
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $@
+
+$(BIN)/.installed-bench: pyproject.toml $(BIN)/.installed-test
+	$(BIN)/python -m pip install --quiet -e ".[test,bench]"
+	touch $@
+
+run: $(BIN)/.installed-run
+	$(BIN)/heurl study run $(STUDY) --out $(OUT)
+	$(BIN)/heurl study report $(OUT)
+
+test: $(BIN)/.installed-test
+	$(BIN)/python -m pytest -n 2 -q
+
+test-slow: $(BIN)/.installed-test
+	$(BIN)/python -m pytest -m slow -q
+
+bench: $(BIN)/.installed-bench
+	$(BIN)/python bench/run_all.py --out bench/out
+
+clean:
+	rm -rf $(VENV) results bench/out

@@ -1,0 +1,1 @@
+"""Learning algorithms, each a pure ``train(config, env, heuristic, heuristic_params, key)``."""

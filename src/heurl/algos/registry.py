@@ -1,0 +1,31 @@
+"""The algorithms a study can name."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from heurl.algos import qlearning
+from heurl.errors import ConfigError
+from heurl.parsing import suggest
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    name: str
+    config_class: type  # a @hyperparameters dataclass with ``eval_every`` and ``eval_episodes``
+    train: Callable  # train(config, env, heuristic, heuristic_params, key) -> dict of arrays
+    budget_unit: str  # what ``eval/x`` counts: "episodes" or "steps"
+    needs_discrete_observations: bool = False
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    "qlearning": Algorithm("qlearning", qlearning.QLearningConfig, qlearning.train, "episodes",
+                           needs_discrete_observations=True),
+}
+
+
+def algorithm(name: str, field: str = "algorithms[].name") -> Algorithm:
+    if name not in ALGORITHMS:
+        raise ConfigError(field, f"unknown algorithm {name!r}", suggest(str(name), ALGORITHMS))
+    return ALGORITHMS[name]

@@ -1,0 +1,133 @@
+"""Figures of a study, as PNG files: learning curves with deciles, and heatmaps of visited cells."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
+
+from heurl.analysis.results import StudyResults  # noqa: E402
+from heurl.study.plan import Condition  # noqa: E402
+
+COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def condition_slug(condition: Condition) -> str:
+    if not condition.uses_heuristic:
+        return "no_heuristic"
+    slug = f"e{condition.error_rate:g}"
+    if condition.noise_rate:
+        slug += f"_noise{condition.noise_rate:g}x{condition.noise_scale:g}"
+    return slug
+
+
+def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str) -> None:
+    for i, label in enumerate(results.labels):
+        values = results.series(label, condition, metric)
+        if not len(values):
+            continue
+        x = results.series(label, condition, "eval/x")[0]
+        d1, d9 = np.quantile(values, [0.1, 0.9], axis=0)
+        color = COLORS[i % len(COLORS)]
+        ax.plot(x, values.mean(0), color=color, label=f"{label} (n={len(values)})")
+        ax.fill_between(x, d1, d9, color=color, alpha=0.2, linewidth=0)
+    ax.set_title(condition.label)
+    ax.grid(alpha=0.3)
+
+
+def learning_curves(results: StudyResults, out_dir: Path, metric: str = "eval/success_rate",
+                    ylabel: str = "evaluation success rate") -> list[Path]:
+    """One figure per condition (all algorithms on it), and one overview with a panel per condition.
+
+    Lines are means across seeds; bands span the 1st to 9th decile across seeds.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    unit = results.budget_unit(results.labels[0])
+    name = metric.split("/")[-1]
+    paths = []
+    for condition in results.conditions:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        _plot_curves(ax, results, condition, metric)
+        ax.set_xlabel(f"training {unit}")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8)
+        path = out_dir / f"curves_{name}_{condition_slug(condition)}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    n = len(results.conditions)
+    cols = min(4, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.8 * rows), sharex=True, sharey=True, squeeze=False)
+    for ax, condition in zip(axes.flat, results.conditions):
+        _plot_curves(ax, results, condition, metric)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel(f"training {unit}")
+    for ax in axes[:, 0]:
+        ax.set_ylabel(ylabel)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{results.study.name}: mean and 1st-9th deciles across seeds")
+    fig.tight_layout()
+    path = out_dir / f"curves_{name}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path, *paths]
+
+
+def visit_heatmaps(results: StudyResults, out_dir: Path, desc, route_cells, metric: str = "train/visits",
+                   title: str = "cells visited in training") -> list[Path]:
+    """Per algorithm, a grid map per condition coloured by visits summed over seeds and checkpoints.
+
+    ``desc`` is the Frozen Lake map; holes are hatched, S and G marked, the heuristic route outlined.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    nrow, ncol = len(desc), len(desc[0])
+    paths = []
+    for label in results.labels:
+        panels = [(c, results.series(label, c, metric)) for c in results.conditions]
+        panels = [(c, v.sum(axis=(0, 1)).reshape(nrow, ncol)) for c, v in panels if len(v)]
+        if not panels:
+            continue
+        cols = min(4, len(panels))
+        rows = math.ceil(len(panels) / cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 3.4 * rows), squeeze=False)
+        for ax, (condition, counts) in zip(axes.flat, panels):
+            image = ax.imshow(np.maximum(counts, 0.5), cmap="viridis", norm=LogNorm(vmin=0.5, vmax=max(counts.max(), 1)))
+            _draw_map(ax, desc, route_cells)
+            ax.set_title("error-free heuristic" if condition.uses_heuristic and condition.error_rate == 0
+                         and not condition.noise_rate else condition.label, fontsize=9)
+            fig.colorbar(image, ax=ax, fraction=0.046, pad=0.02)
+        for ax in axes.flat[len(panels):]:
+            ax.set_visible(False)
+        fig.suptitle(f"{label}: {title} (summed over seeds, log scale)")
+        fig.tight_layout()
+        slug = "".join(ch if ch.isalnum() else "_" for ch in label)
+        path = out_dir / f"heatmap_{metric.replace('/', '_')}_{slug}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _draw_map(ax, desc, route_cells) -> None:
+    for r, row in enumerate(desc):
+        for c, letter in enumerate(row):
+            if letter == "H":
+                ax.add_patch(plt.Rectangle((c - 0.5, r - 0.5), 1, 1, fill=False, hatch="xxx", color="white", lw=0))
+            elif letter in "SG":
+                ax.text(c, r, letter, ha="center", va="center", color="white", fontsize=8, weight="bold")
+    if route_cells:
+        rr, cc = zip(*route_cells)
+        ax.plot(cc, rr, color="red", lw=1, alpha=0.7)
+    ax.set_xticks([])
+    ax.set_yticks([])

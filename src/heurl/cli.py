@@ -1,0 +1,60 @@
+"""The ``heurl`` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from heurl.errors import ConfigError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="heurl", description="RL guided by heuristics that may be wrong")
+    commands = parser.add_subparsers(dest="command", required=True)
+    study = commands.add_parser("study", help="run, check and report studies").add_subparsers(
+        dest="action", required=True)
+
+    run = study.add_parser("run", help="train every run of a study, resuming what is stored")
+    run.add_argument("study", help="study YAML file")
+    run.add_argument("--out", required=True, help="result directory")
+    run.add_argument("--workers", type=int, help="processes (default: the study's, else one per core)")
+    run.add_argument("--chunk-runs", type=int, help="most runs per compiled batch")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    check = study.add_parser("check", help="validate a study file and show its plan, training nothing")
+    check.add_argument("study")
+
+    report = study.add_parser("report", help="write DIR/report.md, figures and tables from stored runs")
+    report.add_argument("dir")
+
+    args = parser.parse_args(argv)
+    try:
+        if args.action == "run":
+            from heurl.study.run import run_study
+
+            summary = run_study(args.study, args.out, args.workers, args.chunk_runs, not args.no_progress)
+            print(f"{summary.trained} runs trained, {summary.already_stored} already stored, "
+                  f"{summary.wall_time_s:.1f} s; results in {args.out}")
+        elif args.action == "check":
+            from heurl.study.config import load_study
+            from heurl.study.plan import plan_chunks, plan_runs
+
+            config = load_study(args.study)
+            runs = plan_runs(config)
+            chunks = plan_chunks(config, runs)
+            print(f"{config.name}: {len(runs)} runs in {len(chunks)} compiled chunks")
+            for chunk in chunks:
+                print(f"  {chunk.algorithm}: {len(chunk.runs)} runs (batch {chunk.batch})")
+        elif args.action == "report":
+            from heurl.report.markdown import write_report
+
+            path = write_report(args.dir)
+            print(f"report written to {path}")
+    except ConfigError as error:
+        print(f"heurl: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

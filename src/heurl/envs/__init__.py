@@ -1,0 +1,36 @@
+"""Functional environments: ``heurl.envs.make(name, **options)``."""
+
+from __future__ import annotations
+
+from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_autoreset
+from heurl.envs.frozen_lake import FrozenLake, FrozenLakeState
+from heurl.envs.frozen_lake_maps import BUILTIN_MAPS, FrozenLakeMap, builtin_map
+from heurl.errors import ConfigError
+
+
+def _make_frozen_lake(desc=None, map: str | None = None, max_episode_steps: int = 100, slippery: bool = False,
+                      success_rate: float = 1.0 / 3.0, reward_schedule=(1.0, 0.0, 0.0)) -> FrozenLake:
+    if desc is not None and map is not None:
+        raise ConfigError("map", "both desc and map are given", "give the rows as desc or a built-in name as map")
+    if desc is None:
+        desc = builtin_map(map or "FL-A", "map").desc
+    return FrozenLake(desc, max_episode_steps, slippery, success_rate, reward_schedule)
+
+
+_REGISTRY = {"FrozenLake": _make_frozen_lake}
+
+
+def factory(name: str):
+    """The function that builds environment ``name`` from its options (keyword arguments)."""
+    if name not in _REGISTRY:
+        raise ConfigError("name", f"unknown environment {name!r}", f"choose one of {', '.join(_REGISTRY)}")
+    return _REGISTRY[name]
+
+
+def make(name: str, **options) -> Environment:
+    """Build the environment registered as ``name`` with its options."""
+    return factory(name)(**options)
+
+
+__all__ = ["AutoResetStep", "BUILTIN_MAPS", "Box", "Discrete", "Environment", "FrozenLake",
+           "FrozenLakeMap", "FrozenLakeState", "builtin_map", "factory", "make", "step_autoreset"]

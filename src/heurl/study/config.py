@@ -1,0 +1,262 @@
+"""A study file, typed: what to train, under which heuristic and corruption, and how to analyse it.
+
+``load_study(path)`` parses and checks everything a run needs before any run starts: unknown keys,
+types, ranges, the map, the heuristic's potential, the algorithms and their hyperparameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import inspect
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from heurl import envs
+from heurl.algos.registry import algorithm
+from heurl.errors import ConfigError
+from heurl.heuristics.registry import HEURISTICS, parse_heuristic
+from heurl.hyperparameters import param
+from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    name: str
+    options: dict = field(default_factory=dict)
+
+    def build(self):
+        """The environment, with option errors reported under ``env.``."""
+        try:
+            factory = envs.factory(self.name)
+        except ConfigError as error:
+            raise ConfigError("env.name", error.problem, error.fix) from None
+        accepted = inspect.signature(factory).parameters
+        for key in self.options:
+            if key not in accepted:
+                raise ConfigError(f"env.{key}", f"unknown option of {self.name}", suggest(key, accepted))
+        try:
+            return factory(**self.options)
+        except ConfigError as error:
+            raise ConfigError(f"env.{error.field}", error.problem, error.fix) from None
+
+
+@dataclass(frozen=True)
+class CorruptionSpec:
+    """The error models swept (errors.md §5.4); every combination of the lists is a condition."""
+
+    error_rates: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)  # probability of a sign flip
+    noise_rates: tuple[float, ...] = (0.0,)  # probability of adding U(-n, n)
+    noise_scales: tuple[float, ...] = (0.0,)  # n
+    no_heuristic_baseline: bool = True  # also train without any heuristic, for reference
+
+
+@dataclass(frozen=True)
+class EvaluationSpec:
+    every: int | None = param(None, within=(1, None))  # in the algorithm's budget unit; None: its default
+    episodes: int | None = param(None, within=(1, None))  # None: the algorithm's default
+
+
+@dataclass(frozen=True)
+class AnalysisSpec:
+    """Operational definitions of errors.md §6, each a choice a reader may want to change."""
+
+    learned_at: float = param(0.9, within=(0.0, 1.0))  # success rate at which a run has learned (T_i)
+    final_fraction: float = param(0.2, within=(0.0, 1.0))  # share of last checkpoints forming the final score
+    run_success: float = param(0.8, within=(0.0, 1.0))  # final score at which a run succeeds
+    untenable_below: float = param(0.5, within=(0.0, 1.0))  # untenable if fewer runs than this succeed
+    relapse_below: float = param(0.5, within=(0.0, 1.0))  # a checkpoint after learning below this is a relapse
+    unstable_relapse_rate: float = param(0.1, within=(0.0, 1.0))  # (a) median relapse rate at least this
+    unstable_spread: float = param(0.3, within=(0.0, 1.0))  # (b) interdecile range at least this ...
+    unstable_spread_factor: float = param(2.0, within=(1.0, None))  # ... and this many times the e = 0 spread
+    unstable_p_value: float = param(0.05, within=(0.0, 1.0))  # (c) one-sided Mann-Whitney against e = 0
+    confidence: float = param(0.95, within=(0.5, 0.999))
+    bootstrap_reps: int = param(10_000, within=(100, None))
+
+
+@dataclass(frozen=True)
+class ExecutionSpec:
+    backend: Literal["local"] = "local"
+    workers: int = param(0, within=(0, None))  # processes; 0: one per CPU core, at most one per chunk
+    chunk_runs: int = param(0, within=(0, None))  # runs per compiled batch; 0: split each group across workers
+
+
+@dataclass(frozen=True)
+class AlgorithmEntry:
+    name: str
+    label: str
+    config: Any  # the algorithm's @hyperparameters dataclass, evaluation settings applied
+    sweep: dict  # field -> values, crossed with everything else
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    name: str
+    env: EnvSpec
+    heuristic: Any
+    corruption: CorruptionSpec
+    algorithms: tuple[AlgorithmEntry, ...]
+    seeds: tuple[int, ...]
+    evaluation: EvaluationSpec
+    analysis: AnalysisSpec
+    execution: ExecutionSpec
+    description: str = ""
+    source: dict = field(default_factory=dict, compare=False)  # the file as written, for the record
+
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.source, sort_keys=True).encode()).hexdigest()[:16]
+
+
+TOP_LEVEL = {"name", "description", "env", "heuristic", "corruption", "algorithms", "seeds",
+             "evaluation", "analysis", "execution"}
+
+
+def load_study(path: str | Path) -> StudyConfig:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(str(path), "no such study file") from None
+    except yaml.YAMLError as error:
+        raise ConfigError(str(path), f"is not valid YAML: {error}") from None
+    return parse_study(data)
+
+
+def parse_study(data: Any) -> StudyConfig:
+    if not isinstance(data, dict):
+        raise ConfigError("study", "expected a mapping at the top of the study file")
+    check_keys(data, TOP_LEVEL, "")
+    for key in ("name", "env", "algorithms"):
+        if key not in data:
+            raise ConfigError(key, "is required", "add it to the study file")
+    name = parse_value(str, data["name"], "name")
+    env = _parse_env(data["env"])
+    heuristic = parse_heuristic(data.get("heuristic", {"name": next(iter(HEURISTICS))}))
+    corruption = parse_dataclass(CorruptionSpec, data.get("corruption"), "corruption")
+    for list_name in ("error_rates", "noise_rates"):
+        for i, rate in enumerate(getattr(corruption, list_name)):
+            if not 0.0 <= rate <= 1.0:
+                raise ConfigError(f"corruption.{list_name}[{i}]", f"{rate} is not a probability",
+                                  "use a value in [0, 1]")
+    for i, scale in enumerate(corruption.noise_scales):
+        if scale < 0:
+            raise ConfigError(f"corruption.noise_scales[{i}]", f"{scale} is negative", "use n >= 0")
+    evaluation = parse_dataclass(EvaluationSpec, data.get("evaluation"), "evaluation")
+    algorithms = _parse_algorithms(data["algorithms"], evaluation)
+    built_env = env.build()  # validates the map and options now, not in a worker later
+    heuristic_for(heuristic, built_env, env)
+    for i, entry in enumerate(algorithms):
+        if algorithm(entry.name).needs_discrete_observations and not isinstance(
+                built_env.observation_space, envs.Discrete):
+            raise ConfigError(f"algorithms[{i}].name", f"{entry.name} needs discrete observations",
+                              f"{env.name} has continuous ones: choose an algorithm for them")
+    return StudyConfig(
+        name=name,
+        description=parse_value(str, data.get("description", ""), "description"),
+        env=env,
+        heuristic=heuristic,
+        corruption=corruption,
+        algorithms=algorithms,
+        seeds=_parse_seeds(data.get("seeds", 15)),
+        evaluation=evaluation,
+        analysis=parse_dataclass(AnalysisSpec, data.get("analysis"), "analysis"),
+        execution=parse_dataclass(ExecutionSpec, data.get("execution"), "execution"),
+        source=data,
+    )
+
+
+def heuristic_for(spec, env, env_spec: EnvSpec):
+    return spec.build(env, env_spec.options)
+
+
+def _parse_env(data) -> EnvSpec:
+    if not isinstance(data, dict) or "name" not in data:
+        raise ConfigError("env.name", "is required", "e.g. name: FrozenLake")
+    options = {k: v for k, v in data.items() if k != "name"}
+    return EnvSpec(name=parse_value(str, data["name"], "env.name"), options=options)
+
+
+def _parse_seeds(value) -> tuple[int, ...]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise ConfigError("seeds", f"{value} seeds", "give a positive count or a list of seeds")
+        return tuple(range(value))
+    seeds = parse_value(list[int], value, "seeds")
+    if not seeds:
+        raise ConfigError("seeds", "the list is empty", "give at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError("seeds", "a seed appears twice", "list each seed once")
+    if any(s < 0 for s in seeds):
+        raise ConfigError("seeds", "seeds must be non-negative integers")
+    return tuple(seeds)
+
+
+def _parse_algorithms(data, evaluation: EvaluationSpec) -> tuple[AlgorithmEntry, ...]:
+    if not isinstance(data, list) or not data:
+        raise ConfigError("algorithms", "expected a non-empty list", "e.g. - name: qlearning")
+    entries, labels = [], set()
+    for i, item in enumerate(data):
+        where = f"algorithms[{i}]"
+        if not isinstance(item, dict) or "name" not in item:
+            raise ConfigError(f"{where}.name", "is required")
+        check_keys(item, {"name", "label", "hyperparameters", "sweep"}, where)
+        algo = algorithm(item["name"], f"{where}.name")
+        hp = dict(item.get("hyperparameters") or {})
+        from_evaluation = {}  # hyperparameters filled in from the study's evaluation block
+        for key, value in (("eval_every", evaluation.every), ("eval_episodes", evaluation.episodes)):
+            if value is not None and key not in hp:
+                hp[key] = from_evaluation[key] = value
+        try:
+            config = _checked(parse_dataclass(algo.config_class, hp, f"{where}.hyperparameters"),
+                              f"{where}.hyperparameters")
+        except ConfigError as error:
+            key = error.field.rsplit(".", 1)[-1]
+            if key in from_evaluation:  # blame the line the user wrote
+                raise ConfigError(f"evaluation.{key.removeprefix('eval_')}", error.problem, error.fix) from None
+            raise
+        sweep = _parse_sweep(item.get("sweep") or {}, algo.config_class, config, f"{where}.sweep")
+        label = parse_value(str, item.get("label", algo.name), f"{where}.label")
+        if label in labels:
+            raise ConfigError(f"{where}.label", f"{label!r} is used twice", "give each algorithm entry its own label")
+        labels.add(label)
+        entries.append(AlgorithmEntry(name=algo.name, label=label, config=config, sweep=sweep))
+    return tuple(entries)
+
+
+def _parse_sweep(data: dict, config_class, config, where: str) -> dict:
+    if not isinstance(data, dict):
+        raise ConfigError(where, "expected a mapping of hyperparameter -> list of values")
+    known = {f.name: f for f in dataclasses.fields(config_class)}
+    check_keys(data, known, where)
+    sweep = {}
+    for name, values in data.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}.{name}", "expected a non-empty list of values")
+        sweep[name] = [parse_field(config_class, name, v, f"{where}.{name}[{j}]") for j, v in enumerate(values)]
+        for value in sweep[name]:  # every point of the sweep must pass the config's own checks
+            _checked(dataclasses.replace(config, **{name: value}), where)
+    return sweep
+
+
+def _checked(config, where: str):
+    check = getattr(config, "check", None)
+    if check is not None:
+        try:
+            check()
+        except ConfigError as error:
+            raise ConfigError(f"{where}.{error.field}", error.problem, error.fix) from None
+    return config
+
+
+def configs_of(entry: AlgorithmEntry) -> list:
+    """The entry's config for every point of its sweep."""
+    if not entry.sweep:
+        return [entry.config]
+    names = list(entry.sweep)
+    return [dataclasses.replace(entry.config, **dict(zip(names, values)))
+            for values in itertools.product(*(entry.sweep[n] for n in names))]

@@ -1,0 +1,126 @@
+"""Train chunks of runs: each chunk is one jitted, vmapped ``train``; chunks run in a process pool.
+
+The backend only moves chunks to processes and results back; what a chunk computes depends on the
+chunk alone, so results do not depend on the number of workers or on which runs were stored
+before a resume.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import platform
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from datetime import datetime, timezone
+from importlib import metadata
+from multiprocessing import get_context
+
+import jax
+import numpy as np
+
+from heurl.algos.registry import algorithm
+from heurl.hyperparameters import static_part
+from heurl.study.config import heuristic_for
+from heurl.study.plan import Chunk
+from heurl.study.store import RunResult
+
+PACKAGES = ("heurl", "jax", "jaxlib", "flax", "optax", "numpy", "scipy", "pyarrow")
+_programs: dict = {}  # compiled train programs of this process, by chunk shape
+
+
+def provenance() -> dict:
+    """Package versions and hardware, kept with every run."""
+    versions = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    versions["python"] = platform.python_version()
+    device = jax.devices()[0]
+    return dict(versions=versions, hardware=dict(
+        machine=platform.machine(), processor=_cpu_model(), cpu_count=os.cpu_count(), system=platform.system(),
+        node=platform.node(), jax_backend=jax.default_backend(), device=device.device_kind))
+
+
+def _cpu_model() -> str:
+    with contextlib.suppress(OSError):
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor()
+
+
+def _stack(items):
+    return jax.tree.map(lambda *xs: np.stack(xs), *items)
+
+
+def train_chunk(chunk: Chunk) -> list[RunResult]:
+    """Train every run of ``chunk`` in one compiled program; return their results."""
+    algo = algorithm(chunk.algorithm)
+    padded = list(chunk.runs) + [chunk.runs[-1]] * (chunk.batch - len(chunk.runs))
+    configs = _stack([r.config for r in padded])
+    params = _stack([r.heuristic_params for r in padded])
+    keys = jax.vmap(jax.random.key)(np.array([r.seed for r in padded], dtype=np.uint32))
+
+    shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env), repr(chunk.heuristic),
+                 chunk.batch)
+    start = time.perf_counter()
+    if shape_key not in _programs:
+        env = chunk.env.build()
+        heuristic = heuristic_for(chunk.heuristic, env, chunk.env)
+        program = jax.jit(jax.vmap(lambda c, p, k: algo.train(c, env, heuristic, p, k)))
+        _programs[shape_key] = program.lower(configs, params, keys).compile()
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    outputs = jax.device_get(jax.block_until_ready(_programs[shape_key](configs, params, keys)))
+    train_s = time.perf_counter() - start
+
+    context = provenance()
+    finished = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    results = []
+    for i, run in enumerate(chunk.runs):
+        record = dict(run.describe(), env=dict(name=chunk.env.name, options=chunk.env.options),
+                      heuristic=repr(chunk.heuristic), budget_unit=algo.budget_unit, finished_at=finished,
+                      wall_time_s=(compile_s + train_s) / len(chunk.runs),
+                      chunk=dict(chunk_id=chunk.chunk_id, runs=len(chunk.runs), batch=chunk.batch,
+                                 compile_s=compile_s, train_s=train_s), **context)
+        results.append(RunResult(run.run_id, record, {k: np.asarray(v[i]) for k, v in outputs.items()}))
+    return results
+
+
+@contextlib.contextmanager
+def _single_threaded_xla_for_children():
+    """One XLA thread per worker process: the pool, not XLA, spreads work over the cores."""
+    before = os.environ.get("XLA_FLAGS")
+    os.environ["XLA_FLAGS"] = f"{before or ''} --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("XLA_FLAGS", None)
+        else:
+            os.environ["XLA_FLAGS"] = before
+
+
+def run_chunks(chunks: Iterable[Chunk], workers: int, on_done: Callable[[Chunk, list[RunResult]], None]) -> None:
+    """Train ``chunks`` with ``workers`` processes (1: in this process), calling ``on_done`` as each ends."""
+    chunks = list(chunks)
+    if workers <= 1 or len(chunks) <= 1:
+        for chunk in chunks:
+            on_done(chunk, train_chunk(chunk))
+        return
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=get_context("spawn"))
+    with _single_threaded_xla_for_children(), pool:
+        pending = {pool.submit(train_chunk, chunk): chunk for chunk in chunks}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    on_done(pending.pop(future), future.result())
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise

@@ -1,0 +1,134 @@
+"""Expand a study into runs, and runs into chunks that each train as one compiled program.
+
+Runs that share an algorithm and every static (non-float) hyperparameter share one program shape;
+they differ only in floats (seeds, error rates, learning rates...) and are stacked along a vmapped
+axis. Chunking is a function of the whole plan, never of what is already stored, so a resumed study
+computes every run in exactly the batch it would have had without the interruption.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from heurl.heuristics.params import HeuristicParams
+from heurl.hyperparameters import static_part
+from heurl.study.config import AlgorithmEntry, EnvSpec, StudyConfig, configs_of
+
+DEFAULT_MAX_CHUNK_RUNS = 64
+
+
+@dataclass(frozen=True)
+class Condition:
+    """How a run uses its heuristic: not at all, or corrupted at these rates."""
+
+    uses_heuristic: bool
+    error_rate: float = 0.0
+    noise_rate: float = 0.0
+    noise_scale: float = 0.0
+
+    @property
+    def label(self) -> str:
+        if not self.uses_heuristic:
+            return "no heuristic"
+        text = f"e={self.error_rate:g}"
+        if self.noise_rate:
+            text += f", noise {self.noise_rate:g} x U(-{self.noise_scale:g}, {self.noise_scale:g})"
+        return text
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: str
+    algorithm: str
+    label: str
+    config: Any
+    condition: Condition
+    heuristic_params: HeuristicParams
+    seed: int
+
+    def describe(self) -> dict:
+        """JSON-ready identity of the run."""
+        return dict(run_id=self.run_id, algorithm=self.algorithm, label=self.label,
+                    config=_jsonable(dataclasses.asdict(self.config)),
+                    condition=dataclasses.asdict(self.condition), condition_label=self.condition.label,
+                    heuristic_params={k: float(v) for k, v in dataclasses.asdict(self.heuristic_params).items()},
+                    seed=self.seed)
+
+
+@dataclass(frozen=True)
+class Chunk:
+    chunk_id: str
+    algorithm: str
+    env: EnvSpec
+    heuristic: Any
+    runs: tuple[RunSpec, ...]
+    batch: int  # the vmapped batch size; runs are padded up to it so every chunk of a group shares it
+
+
+def conditions(study: StudyConfig) -> list[Condition]:
+    c = study.corruption
+    out = [Condition(False)] if c.no_heuristic_baseline else []
+    for e in c.error_rates:
+        for rho in c.noise_rates:
+            for n in c.noise_scales:
+                out.append(Condition(True, e, rho, n))
+    return out
+
+
+def plan_runs(study: StudyConfig) -> list[RunSpec]:
+    runs = []
+    for entry in study.algorithms:
+        for config in configs_of(entry):
+            label = entry.label
+            if entry.sweep:  # each point of a sweep is analysed as an algorithm of its own
+                label += " [" + ", ".join(f"{k}={getattr(config, k)}" for k in entry.sweep) + "]"
+            for condition in conditions(study):
+                params = heuristic_params(study, config, condition)
+                for seed in study.seeds:
+                    runs.append(RunSpec(_run_id(study, entry, config, condition, seed), entry.name, label,
+                                        config, condition, params, seed))
+    return runs
+
+
+def heuristic_params(study: StudyConfig, config, condition: Condition) -> HeuristicParams:
+    gamma_shape = study.heuristic.gamma_shape
+    return HeuristicParams(
+        scale=1.0 if condition.uses_heuristic else 0.0,
+        gamma_shape=float(config.gamma if gamma_shape is None else gamma_shape),
+        error_rate=condition.error_rate, noise_rate=condition.noise_rate, noise_scale=condition.noise_scale)
+
+
+def plan_chunks(study: StudyConfig, runs: list[RunSpec]) -> list[Chunk]:
+    groups: dict[tuple, list[RunSpec]] = {}
+    for run in runs:
+        groups.setdefault((run.algorithm, static_part(run.config)), []).append(run)
+    max_runs = study.execution.chunk_runs or DEFAULT_MAX_CHUNK_RUNS
+    chunks = []
+    for (algorithm, _), members in groups.items():
+        n_chunks = math.ceil(len(members) / max_runs)
+        size = math.ceil(len(members) / n_chunks)
+        for start in range(0, len(members), size):
+            part = tuple(members[start:start + size])
+            chunk_id = hashlib.sha256("".join(r.run_id for r in part).encode()).hexdigest()[:16]
+            chunks.append(Chunk(chunk_id, algorithm, study.env, study.heuristic, part, size))
+    return chunks
+
+
+def _run_id(study: StudyConfig, entry: AlgorithmEntry, config, condition: Condition, seed: int) -> str:
+    identity = dict(env=dataclasses.asdict(study.env), heuristic=dataclasses.asdict(study.heuristic),
+                    algorithm=entry.name, label=entry.label, config=dataclasses.asdict(config),
+                    condition=dataclasses.asdict(condition), seed=seed)
+    return hashlib.sha256(json.dumps(_jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value

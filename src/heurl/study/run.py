@@ -1,0 +1,61 @@
+"""``heurl study run``: plan a study, skip what is stored, train the rest, store each chunk as it ends."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+import yaml
+from tqdm import tqdm
+
+from heurl.study.config import StudyConfig, load_study
+from heurl.study.execute import run_chunks
+from heurl.study.plan import plan_chunks, plan_runs
+from heurl.study.store import ResultStore
+
+STUDY_FILE = "study.yaml"
+
+
+@dataclasses.dataclass
+class RunSummary:
+    total_runs: int
+    already_stored: int
+    trained: int
+    wall_time_s: float
+
+
+def run_study(study: StudyConfig | str | Path, out: str | Path, workers: int | None = None,
+              chunk_runs: int | None = None, progress: bool = True) -> RunSummary:
+    if not isinstance(study, StudyConfig):
+        study = load_study(study)
+    execution = study.execution
+    if chunk_runs is not None:
+        execution = dataclasses.replace(execution, chunk_runs=chunk_runs)
+    study = dataclasses.replace(study, execution=execution)
+    workers = workers if workers is not None else (execution.workers or os.cpu_count() or 1)
+
+    runs = plan_runs(study)
+    chunks = plan_chunks(study, runs)
+    store = ResultStore(out)
+    start = time.perf_counter()
+    with store.lock():
+        store.write_text(STUDY_FILE, yaml.safe_dump(study.source, sort_keys=False))
+        stored = store.stored_run_ids()
+        todo = [c for c in chunks if not all(r.run_id in stored for r in c.runs)]
+        already = sum(r.run_id in stored for r in runs)
+        bar = tqdm(total=len(runs), initial=already, unit="run", desc=study.name, disable=not progress,
+                   file=sys.stderr, dynamic_ncols=True)
+
+        def store_chunk(chunk, results):
+            fresh = [r for r in results if r.run_id not in stored]
+            if fresh:
+                store.write_chunk(chunk.chunk_id, fresh)
+                stored.update(r.run_id for r in fresh)
+            bar.update(len(fresh))
+
+        with bar:
+            run_chunks(todo, workers, store_chunk)
+    return RunSummary(len(runs), already, len(runs) - already, time.perf_counter() - start)

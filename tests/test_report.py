@@ -1,0 +1,41 @@
+"""``heurl study report``: the tolerance table, its CSV and the figures, from stored runs."""
+
+import csv
+
+import numpy as np
+import yaml
+
+from heurl.analysis.results import StudyResults
+from heurl.analysis.tolerance import tolerance_table
+from heurl.cli import main
+from tests.test_store_and_resume import TINY
+
+
+def test_report_writes_table_csv_and_figures(tmp_path):
+    study = tmp_path / "tiny.yaml"
+    study.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "out"
+    assert main(["study", "run", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["study", "report", str(out)]) == 0
+
+    with open(out / "tolerance.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0]) == ["algorithm", "error_rate", "success_prob", "ci_low", "ci_high", "unstable", "untenable"]
+    assert [r["error_rate"] for r in rows] == ["none", "0.0", "0.3"]
+    expected = tolerance_table(StudyResults.load(out))
+    for row, exp in zip(rows, expected):
+        assert float(row["success_prob"]) == exp.success_prob
+        assert float(row["ci_low"]) <= exp.success_prob <= float(row["ci_high"])
+    # the success probability is the share of seeds whose final evaluations reach the bar
+    results = StudyResults.load(out)
+    e0 = next(c for c in results.conditions if c.uses_heuristic and c.error_rate == 0)
+    final = results.series("qlearning", e0, "eval/success_rate")[:, -1:].mean(1)
+    assert float(rows[1]["success_prob"]) == np.mean(final >= 0.8)
+
+    report = (out / "report.md").read_text()
+    assert "| qlearning | e=0.3 |" in report and "first unstable e" in report
+    for line in report.splitlines():
+        if line.startswith("!["):
+            assert (out / line.split("(")[1].rstrip(")")).is_file(), line
+    assert (out / "figures" / "heatmap_train_visits_qlearning.png").is_file()
+    assert (out / "figures" / "curves_success_rate_e0.3.png").is_file()

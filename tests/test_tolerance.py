@@ -1,0 +1,59 @@
+"""The operational definitions of errors.md §6, on constructed success curves."""
+
+import numpy as np
+import pytest
+
+from heurl.analysis.results import StudyResults
+from heurl.analysis.tolerance import run_scores, thresholds, tolerance_table
+from heurl.study.config import AnalysisSpec, parse_study
+from heurl.study.plan import plan_runs
+from heurl.study.store import RunResult
+
+STUDY = dict(
+    name="synthetic",
+    env=dict(name="FrozenLake", map="FL-A"),
+    corruption=dict(error_rates=[0.0, 0.1, 0.2, 0.3], no_heuristic_baseline=False),
+    seeds=10,
+    algorithms=[dict(name="qlearning", label="Q")],
+)
+
+
+def test_run_scores_follow_the_definitions():
+    success = np.array([[0, 0.5, 0.95, 1, 0.2, 1, 1, 1, 1, 1],
+                        [0, 0, 0, 0, 0, 0, 0, 0, 0.2, 0.4]])
+    s = run_scores(success, AnalysisSpec())
+    assert s.learning_time[0] == 2 and np.isinf(s.learning_time[1])
+    assert s.final.tolist() == [1.0, pytest.approx(0.3)]
+    assert s.relapse_rate[0] == pytest.approx(1 / 7) and np.isnan(s.relapse_rate[1])
+
+
+def synthetic_results(curves: dict[float, np.ndarray]) -> StudyResults:
+    study = parse_study(STUDY)
+    planned = plan_runs(study)
+    stored = {}
+    for run in planned:
+        success = curves[run.condition.error_rate][run.seed]
+        stored[run.run_id] = RunResult(run.run_id, {"budget_unit": "episodes"},
+                                       {"eval/success_rate": success, "eval/x": np.arange(1, 11) * 1000})
+    return StudyResults(study, planned, stored)
+
+
+def test_tolerance_labels_on_constructed_curves():
+    ones = np.ones((10, 10))
+    relapsing = ones.copy()
+    relapsing[:, [4, 7]] = 0.0  # every run learns at once, then relapses at 2 of 9 later checkpoints
+    failing = ones.copy()
+    failing[:6, -2:] = 0.0  # 6 of 10 runs end below the success bar
+    spread = ones.copy()
+    spread[:4, 5:] = 0.55  # 4 runs sag in the second half, yet never below the relapse bar of 0.5
+    rows = {r.error_rate: r for r in tolerance_table(synthetic_results({0.0: ones, 0.1: relapsing,
+                                                                         0.2: failing, 0.3: spread}))}
+    assert not rows[0.0].unstable and not rows[0.0].untenable and rows[0.0].success_prob == 1.0
+    assert (rows[0.0].ci_low, rows[0.0].ci_high) == (1.0, 1.0)
+    assert rows[0.1].unstable and not rows[0.1].untenable and "(a)" in rows[0.1].why_unstable
+    assert rows[0.1].median_relapse_rate == pytest.approx(2 / 9)
+    assert rows[0.2].untenable and rows[0.2].success_prob == pytest.approx(0.4)
+    assert rows[0.2].ci_low < 0.4 < rows[0.2].ci_high
+    assert rows[0.3].unstable and not rows[0.3].untenable and "(b)" in rows[0.3].why_unstable
+    t, = thresholds(list(rows.values()))
+    assert (t.first_unstable, t.first_untenable, t.largest_stable) == (0.1, 0.2, 0.0)
