@@ -113,7 +113,7 @@ def test_epsilon_decays_linearly_then_stays():
 
 
 def test_greedy_action_breaks_ties_uniformly():
-    from heurl.algos.qlearning import greedy_action
+    from heurl.algos.discrete_episodes import greedy_action
 
     q = jnp.array([1.0, 3.0, 3.0, 0.0])
     picks = jax.vmap(lambda u: greedy_action(u, q))(jax.random.uniform(jax.random.key(0), (20_000,)))

@@ -18,10 +18,11 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
+from heurl.algos.discrete_episodes import (epsilon_greedy_action, episode_records, greedy_action, linear_schedule,
+                                          play_episode)
 from heurl.envs.core import Environment
 from heurl.errors import ConfigError
-from heurl.heuristics import HeuristicParams, corrupt
-from heurl.heuristics.corruption import corruption_draws
+from heurl.heuristics import HeuristicParams
 from heurl.heuristics.shaping import PotentialShaping
 from heurl.hyperparameters import hyperparameters, param
 
@@ -48,94 +49,14 @@ class QLearningConfig:
                               "evaluate at a divisor of the episode count")
 
 
-POLICY_DRAWS = 2  # uniforms per step: explore test and random action; greedy tie-break
-
-
-def uniform_index(u: jax.Array, n) -> jax.Array:
-    """An index uniform over ``0 .. n-1`` from a uniform ``u`` in [0, 1)."""
-    return jnp.minimum((u * n).astype(jnp.int32), n - 1)
-
-
-def greedy_action(u: jax.Array, q_values: jax.Array) -> jax.Array:
-    """argmax with ties broken uniformly at random by one uniform ``u``."""
-    is_max = q_values == q_values.max()
-    pick = uniform_index(u, is_max.sum())
-    return jnp.argmax(jnp.cumsum(is_max) > pick)
-
-
-def epsilon_greedy_action(draws: jax.Array, q_values: jax.Array, epsilon: jax.Array) -> jax.Array:
-    """With probability epsilon a uniformly random action, else greedy; from ``POLICY_DRAWS`` uniforms.
-
-    Given draws[0] < epsilon, draws[0] / epsilon is again uniform, so it also picks the random action.
-    """
-    explore = draws[0] < epsilon
-    random_action = uniform_index(draws[0] / jnp.where(explore, epsilon, 1.0), q_values.shape[0])
-    return jnp.where(explore, random_action, greedy_action(draws[1], q_values))
-
-
 def linear_epsilon(config: QLearningConfig, episode: jax.Array) -> jax.Array:
-    decay_episodes = jnp.maximum(config.exploration_fraction * config.episodes, 1.0)
-    progress = jnp.minimum(episode / decay_episodes, 1.0)
-    return config.epsilon_start + progress * (config.epsilon_end - config.epsilon_start)
-
-
-def play_episode(env: Environment, heuristic: PotentialShaping, params: HeuristicParams, key: jax.Array,
-                 policy, update=None, learner_state=None):
-    """Run one episode to its end; return the learner state, cell visits and per-episode totals.
-
-    ``policy(draws, learner_state, obs) -> action`` gets ``POLICY_DRAWS`` uniforms per step. With
-    ``update``, each transition calls ``update(learner_state, obs, action, learner_reward, next_obs,
-    terminated, active)`` where ``learner_reward`` is the task reward plus the scaled, corrupted
-    heuristic term. Steps after the episode ended are computed but inactive (``active`` False), so
-    every episode has one shape; ``update`` masks its own change, because selecting between whole
-    old and new tables each step would cost far more than the update.
-
-    Random numbers dominate the cost of a tabular step, so the policy's and the corruption's are
-    drawn for the whole episode at once and as few as possible, and the environment's key is
-    derived inside the step, where XLA drops it for a deterministic environment that ignores it.
-    """
-    reset_key, env_key, policy_key, draw_key = jax.random.split(key, 4)
-    obs, state = env.reset(reset_key)
-    steps = env.max_episode_steps
-    xs = (jnp.arange(steps), jax.random.uniform(policy_key, (steps, POLICY_DRAWS)),
-          corruption_draws(draw_key, (steps,)))
-
-    def step(carry, xs):
-        learner_state, obs, state, done = carry
-        t, policy_draws, corruption = xs
-        action = policy(policy_draws, learner_state, obs)
-        next_obs, next_state, reward, terminated, truncated, info = env.step(
-            jax.random.fold_in(env_key, t), state, action)
-        true_term = heuristic.term(params, state, next_state, terminated)
-        received, flipped = corrupt(corruption, true_term, params)
-        active = ~done
-        if update is not None:
-            learner_reward = reward + params.scale * received
-            learner_state = update(learner_state, obs, action, learner_reward, next_obs, terminated, active)
-        done = done | terminated | truncated
-        trace = dict(cell=next_obs, active=active, reward=reward, received=received, true_term=true_term,
-                     flipped=flipped, success=info["success"], on_route=heuristic.on_route(next_state))
-        return (learner_state, next_obs, next_state, done), trace
-
-    (learner_state, *_), trace = jax.lax.scan(step, (learner_state, obs, state, jnp.bool_(False)), xs)
-    active = trace["active"]
-    visits = jnp.zeros(env.observation_space.n, jnp.int32).at[obs].add(1).at[trace["cell"]].add(active)
-    masked_sum = lambda x: jnp.sum(jnp.where(active, x, 0), axis=0)  # noqa: E731
-    totals = dict(
-        task_return=masked_sum(trace["reward"]),
-        received_heuristic=masked_sum(trace["received"]),
-        true_heuristic=masked_sum(trace["true_term"]),
-        length=masked_sum(1),
-        flips=masked_sum(trace["flipped"]),
-        success=jnp.any(active & trace["success"]),
-        on_route=heuristic.on_route(state) & jnp.all(~active | trace["on_route"]),
-    )
-    return learner_state, visits, totals
+    return linear_schedule(config.epsilon_start, config.epsilon_end, config.exploration_fraction,
+                           config.episodes, episode)
 
 
 def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping, params: HeuristicParams,
           key: jax.Array) -> dict[str, jax.Array]:
-    """Train one agent; return its evaluation and training records as arrays (see ``records``)."""
+    """Train one agent; return its evaluation and training records as arrays (``episode_records``)."""
     n_states, n_actions = env.observation_space.n, env.action_space.n
     blocks, per_block = config.episodes // config.eval_every, config.eval_every
     agent_key, eval_key = jax.random.split(key)
@@ -166,34 +87,7 @@ def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping
         return q, (visits, totals, eval_visits, eval_totals)
 
     q, (train_visits, train_totals, eval_visits, eval_totals) = jax.lax.scan(train_block, q, jnp.arange(blocks))
-    return records(config, q, train_visits, train_totals, eval_visits, eval_totals)
+    records = episode_records(config.eval_every, train_visits, train_totals, eval_visits, eval_totals)
+    return {**records, "final/q_table": q}
 
 
-def records(config, q, train_visits, train_totals, eval_visits, eval_totals) -> dict[str, jax.Array]:
-    """Name the arrays one run returns.
-
-    ``eval/*`` have one entry per evaluation (``eval/x`` episodes trained so far); ``train/*``
-    one entry per training episode, except ``train/visits`` (cells entered per evaluation block).
-    """
-    success = eval_totals["success"]
-    heuristic_route = success & eval_totals["on_route"]
-    flat = lambda x: x.reshape(-1)  # noqa: E731  [blocks, episodes_per_block] -> [episodes]
-    return {
-        "eval/x": (jnp.arange(success.shape[0]) + 1) * config.eval_every,
-        "eval/success_rate": success.mean(-1),
-        "eval/task_return": eval_totals["task_return"].mean(-1),
-        "eval/shaped_return": (eval_totals["task_return"] + eval_totals["true_heuristic"]).mean(-1),
-        "eval/length": eval_totals["length"].mean(-1),
-        "eval/route_heuristic": heuristic_route.mean(-1),
-        "eval/route_other": (success & ~heuristic_route).mean(-1),
-        "eval/route_fail": (~success).mean(-1),
-        "eval/visits": eval_visits,
-        "train/task_return": flat(train_totals["task_return"]),
-        "train/received_heuristic": flat(train_totals["received_heuristic"]),
-        "train/true_heuristic": flat(train_totals["true_heuristic"]),
-        "train/length": flat(train_totals["length"]),
-        "train/flip_rate": flat(train_totals["flips"] / jnp.maximum(train_totals["length"], 1)),
-        "train/success": flat(train_totals["success"]),
-        "train/visits": train_visits,
-        "final/q_table": q,
-    }
