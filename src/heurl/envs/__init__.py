@@ -5,6 +5,7 @@ from __future__ import annotations
 from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_autoreset
 from heurl.envs.frozen_lake import FrozenLake, FrozenLakeState
 from heurl.envs.frozen_lake_maps import BUILTIN_MAPS, FrozenLakeMap, builtin_map
+from heurl.envs.gymnax_envs import GymnaxEnv
 from heurl.errors import ConfigError
 
 
@@ -17,7 +18,11 @@ def _make_frozen_lake(desc=None, map: str | None = None, max_episode_steps: int 
     return FrozenLake(desc, max_episode_steps, slippery, success_rate, reward_schedule)
 
 
-_REGISTRY = {"FrozenLake": _make_frozen_lake}
+def _make_gymnax(id: str, max_episode_steps: int | None = None) -> GymnaxEnv:
+    return GymnaxEnv(id, max_episode_steps)
+
+
+_REGISTRY = {"FrozenLake": _make_frozen_lake, "Gymnax": _make_gymnax}
 
 
 def factory(name: str):
@@ -33,4 +38,4 @@ def make(name: str, **options) -> Environment:
 
 
 __all__ = ["AutoResetStep", "BUILTIN_MAPS", "Box", "Discrete", "Environment", "FrozenLake",
-           "FrozenLakeMap", "FrozenLakeState", "builtin_map", "factory", "make", "step_autoreset"]
+           "FrozenLakeMap", "FrozenLakeState", "GymnaxEnv", "builtin_map", "factory", "make", "step_autoreset"]

@@ -27,10 +27,10 @@ class Discrete(NamedTuple):
 
 
 class Box(NamedTuple):
-    """Real vectors of ``shape`` between ``low`` and ``high`` (element-wise)."""
+    """Real vectors of ``shape`` between ``low`` and ``high`` (scalars or arrays, element-wise)."""
 
-    low: float
-    high: float
+    low: Any
+    high: Any
     shape: tuple[int, ...]
 
 

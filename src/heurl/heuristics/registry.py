@@ -60,7 +60,20 @@ class PathPotential:
         return BUILTIN_MAPS[name].heuristic_path
 
 
-HEURISTICS = {"path_potential": PathPotential}
+@dataclass(frozen=True)
+class NoHeuristic:
+    """A heuristic term of zero everywhere: for tasks studied without guidance."""
+
+    name: Literal["none"] = "none"
+    gamma_shape: float | None = None
+
+    def build(self, env, env_options: dict, field: str = "heuristic") -> PotentialShaping:
+        import jax.numpy as jnp
+
+        return PotentialShaping(potential=lambda state: jnp.float32(0.0), on_route=lambda state: jnp.bool_(False))
+
+
+HEURISTICS = {"path_potential": PathPotential, "none": NoHeuristic}
 
 
 def parse_heuristic(data, field: str = "heuristic"):
@@ -72,4 +85,4 @@ def parse_heuristic(data, field: str = "heuristic"):
     return parse_dataclass(HEURISTICS[name], data, field)
 
 
-__all__ = ["HEURISTICS", "PathPotential", "parse_heuristic"]
+__all__ = ["HEURISTICS", "NoHeuristic", "PathPotential", "parse_heuristic"]
