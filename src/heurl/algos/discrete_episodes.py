@@ -10,6 +10,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from heurl.algos.records import evaluation_records, route_share
 from heurl.envs.core import Environment
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
@@ -95,7 +96,7 @@ def play_episode(env: Environment, heuristic: PotentialShaping, params: Heuristi
         length=masked_sum(1),
         flips=masked_sum(trace["flipped"]),
         success=jnp.any(active & trace["success"]),
-        on_route=heuristic.on_route(state) & jnp.all(~active | trace["on_route"]),
+        on_route=route_share(heuristic.on_route(state), trace["on_route"], active) >= heuristic.route_threshold,
     )
     return learner_state, visits, totals
 
@@ -106,18 +107,10 @@ def episode_records(eval_every: int, train_visits, train_totals, eval_visits, ev
     ``eval/*`` have one entry per evaluation (``eval/x`` episodes trained so far); ``train/*``
     one entry per training episode, except ``train/visits`` (cells entered per evaluation block).
     """
-    success = eval_totals["success"]
-    heuristic_route = success & eval_totals["on_route"]
     flat = lambda x: x.reshape(-1)  # noqa: E731  [blocks, episodes_per_block] -> [episodes]
+    checkpoints = eval_totals["success"].shape[0]
     return {
-        "eval/x": (jnp.arange(success.shape[0]) + 1) * eval_every,
-        "eval/success_rate": success.mean(-1),
-        "eval/task_return": eval_totals["task_return"].mean(-1),
-        "eval/shaped_return": (eval_totals["task_return"] + eval_totals["true_heuristic"]).mean(-1),
-        "eval/length": eval_totals["length"].mean(-1),
-        "eval/route_heuristic": heuristic_route.mean(-1),
-        "eval/route_other": (success & ~heuristic_route).mean(-1),
-        "eval/route_fail": (~success).mean(-1),
+        **evaluation_records((jnp.arange(checkpoints) + 1) * eval_every, eval_totals),
         "eval/visits": eval_visits,
         "train/task_return": flat(train_totals["task_return"]),
         "train/received_heuristic": flat(train_totals["received_heuristic"]),

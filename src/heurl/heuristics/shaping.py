@@ -25,6 +25,7 @@ class PotentialShaping:
     potential: Callable[[Any], jax.Array]  # Phi(state)
     on_route: Callable[[Any], jax.Array]  # whether a state lies on the route the heuristic recommends
     terminal_potential: TerminalPotential = "keep"
+    route_threshold: float = 1.0  # share of an episode's states on the route for it to "follow" the route
 
     def term(self, params: HeuristicParams, state, next_state, terminated: jax.Array) -> jax.Array:
         """The error-free heuristic term of one transition."""
