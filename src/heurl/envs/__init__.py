@@ -6,6 +6,7 @@ from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_auto
 from heurl.envs.frozen_lake import FrozenLake, FrozenLakeState
 from heurl.envs.frozen_lake_maps import BUILTIN_MAPS, FrozenLakeMap, builtin_map
 from heurl.envs.gymnax_envs import GymnaxEnv
+from heurl.envs.point_maze import make_point_maze
 from heurl.errors import ConfigError
 
 
@@ -22,7 +23,7 @@ def _make_gymnax(id: str, max_episode_steps: int | None = None) -> GymnaxEnv:
     return GymnaxEnv(id, max_episode_steps)
 
 
-_REGISTRY = {"FrozenLake": _make_frozen_lake, "Gymnax": _make_gymnax}
+_REGISTRY = {"FrozenLake": _make_frozen_lake, "Gymnax": _make_gymnax, "PointMaze": make_point_maze}
 
 
 def factory(name: str):
