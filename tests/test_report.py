@@ -39,3 +39,21 @@ def test_report_writes_table_csv_and_figures(tmp_path):
             assert (out / line.split("(")[1].rstrip(")")).is_file(), line
     assert (out / "figures" / "heatmap_train_visits_qlearning.png").is_file()
     assert (out / "figures" / "curves_success_rate_e0.3.png").is_file()
+
+
+def test_a_suite_report_has_a_section_and_csv_rows_per_task(tmp_path):
+    from tests.test_study_config import SUITE
+
+    suite = {**SUITE, "algorithms": [dict(name="qlearning", hyperparameters=dict(episodes=200, eval_every=100))],
+             "tasks": [dict(t, hyperparameters={}) for t in SUITE["tasks"]]}
+    study = tmp_path / "suite.yaml"
+    study.write_text(yaml.safe_dump(suite))
+    out = tmp_path / "out"
+    assert main(["study", "run", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["study", "report", str(out)]) == 0
+    with open(out / "tolerance.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0])[0] == "task" and {r["task"] for r in rows} == {"FL-A", "small"}
+    report = (out / "report.md").read_text()
+    assert "## Task FL-A" in report and "## Task small" in report
+    assert (out / "figures" / "small_curves_success_rate.png").is_file()

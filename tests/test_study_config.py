@@ -140,3 +140,44 @@ def test_run_ids_change_with_the_config_and_not_with_the_plan_order():
     data = copy.deepcopy(base())
     data["algorithms"][0]["hyperparameters"]["alpha"] = 0.05
     assert not {r.run_id for r in plan_runs(study_a)} & {r.run_id for r in plan_runs(parse_study(data))}
+
+
+SUITE = dict(
+    name="suite",
+    tasks=[
+        dict(name="FL-A", env=dict(name="FrozenLake", map="FL-A"), heuristic=dict(name="path_potential"),
+             hyperparameters=dict(episodes=2000)),
+        dict(name="small", env=dict(name="FrozenLake", desc=["SFF", "FHF", "FFG"]),
+             heuristic=dict(name="path_potential", path=[[0, 0], [0, 1], [0, 2], [1, 2], [2, 2]])),
+    ],
+    corruption=dict(error_rates=[0.0, 0.2]),
+    seeds=2,
+    algorithms=[dict(name="qlearning", hyperparameters=dict(episodes=1000))],
+)
+
+
+def test_a_suite_plans_every_task_with_its_overrides():
+    study = parse_study(SUITE)
+    runs = plan_runs(study)
+    assert len(runs) == 2 * 3 * 2
+    episodes = {r.task: r.config.episodes for r in runs}
+    assert episodes == {"FL-A": 2000, "small": 1000}
+    chunks = plan_chunks(study, runs)
+    assert {c.env.options.get("map") for c in chunks} == {"FL-A", None}  # one program shape per task
+
+
+@pytest.mark.parametrize("change, field, words", [
+    (lambda d: d["tasks"][0]["hyperparameters"].update(episods=5), "tasks[0].hyperparameters.episods",
+     "did you mean 'episodes'"),
+    (lambda d: d["tasks"][1]["env"].update(desc=["SFF", "HHH", "FFG"]), "tasks[1].env.desc", "no goal is reachable"),
+    (lambda d: d["tasks"][1]["heuristic"].update(path=[[0, 0], [2, 2]]), "tasks[1].heuristic.path[1]", "not next to"),
+    (lambda d: d.update(env=dict(name="FrozenLake")), "env", "beside tasks"),
+    (lambda d: d["tasks"][1].update(name="FL-A"), "tasks", "share a name"),
+    (lambda d: d["tasks"][0].update(heuristc={}), "tasks[0].heuristc", "did you mean 'heuristic'"),
+])
+def test_suite_errors_name_the_task(change, field, words):
+    data = copy.deepcopy(SUITE)
+    change(data)
+    with pytest.raises(ConfigError) as error:
+        parse_study(data)
+    assert error.value.field == field and words in str(error.value)

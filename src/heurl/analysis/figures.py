@@ -27,12 +27,16 @@ def condition_slug(condition: Condition) -> str:
     return slug
 
 
-def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str) -> None:
+def slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in text)
+
+
+def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str, task: str) -> None:
     for i, label in enumerate(results.labels):
-        values = results.series(label, condition, metric)
+        values = results.series(label, condition, metric, task)
         if not len(values):
             continue
-        x = results.series(label, condition, "eval/x")[0]
+        x = results.series(label, condition, "eval/x", task)[0]
         d1, d9 = np.quantile(values, [0.1, 0.9], axis=0)
         color = COLORS[i % len(COLORS)]
         ax.plot(x, values.mean(0), color=color, label=f"{label} (n={len(values)})")
@@ -41,23 +45,26 @@ def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str) -
     ax.grid(alpha=0.3)
 
 
-def learning_curves(results: StudyResults, out_dir: Path, metric: str = "eval/success_rate",
+def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str = "eval/success_rate",
                     ylabel: str = "evaluation success rate") -> list[Path]:
     """One figure per condition (all algorithms on it), and one overview with a panel per condition.
 
-    Lines are means across seeds; bands span the 1st to 9th decile across seeds.
+    Lines are means across seeds; bands span the 1st to 9th decile across seeds. Algorithms with
+    different budget units (episodes, steps) are drawn against their own unit.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    unit = results.budget_unit(results.labels[0])
+    units = sorted({results.budget_unit(label) for label in results.labels})
+    unit = " or ".join(units)
     name = metric.split("/")[-1]
+    prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
     paths = []
     for condition in results.conditions:
         fig, ax = plt.subplots(figsize=(6, 3.6))
-        _plot_curves(ax, results, condition, metric)
+        _plot_curves(ax, results, condition, metric, task)
         ax.set_xlabel(f"training {unit}")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
-        path = out_dir / f"curves_{name}_{condition_slug(condition)}.png"
+        path = out_dir / f"{prefix}curves_{name}_{condition_slug(condition)}.png"
         fig.tight_layout()
         fig.savefig(path, dpi=110)
         plt.close(fig)
@@ -68,7 +75,7 @@ def learning_curves(results: StudyResults, out_dir: Path, metric: str = "eval/su
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.8 * rows), sharex=True, sharey=True, squeeze=False)
     for ax, condition in zip(axes.flat, results.conditions):
-        _plot_curves(ax, results, condition, metric)
+        _plot_curves(ax, results, condition, metric, task)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
     for ax in axes[-1]:
@@ -76,16 +83,16 @@ def learning_curves(results: StudyResults, out_dir: Path, metric: str = "eval/su
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{results.study.name}: mean and 1st-9th deciles across seeds")
+    fig.suptitle(f"{results.study.name}, {task}: mean and 1st-9th deciles across seeds")
     fig.tight_layout()
-    path = out_dir / f"curves_{name}.png"
+    path = out_dir / f"{prefix}curves_{name}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return [path, *paths]
 
 
-def visit_heatmaps(results: StudyResults, out_dir: Path, desc, route_cells, metric: str = "train/visits",
-                   title: str = "cells visited in training") -> list[Path]:
+def visit_heatmaps(results: StudyResults, out_dir: Path, task: str, desc, route_cells,
+                   metric: str = "train/visits", title: str = "cells visited in training") -> list[Path]:
     """Per algorithm, a grid map per condition coloured by visits summed over seeds and checkpoints.
 
     ``desc`` is the Frozen Lake map; holes are hatched, S and G marked, the heuristic route outlined.
@@ -94,7 +101,7 @@ def visit_heatmaps(results: StudyResults, out_dir: Path, desc, route_cells, metr
     nrow, ncol = len(desc), len(desc[0])
     paths = []
     for label in results.labels:
-        panels = [(c, results.series(label, c, metric)) for c in results.conditions]
+        panels = [(c, results.series(label, c, metric, task)) for c in results.conditions]
         panels = [(c, v.sum(axis=(0, 1)).reshape(nrow, ncol)) for c, v in panels if len(v)]
         if not panels:
             continue
@@ -111,8 +118,8 @@ def visit_heatmaps(results: StudyResults, out_dir: Path, desc, route_cells, metr
             ax.set_visible(False)
         fig.suptitle(f"{label}: {title} (summed over seeds, log scale)")
         fig.tight_layout()
-        slug = "".join(ch if ch.isalnum() else "_" for ch in label)
-        path = out_dir / f"heatmap_{metric.replace('/', '_')}_{slug}.png"
+        prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
+        path = out_dir / f"{prefix}heatmap_{metric.replace('/', '_')}_{slug(label)}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)

@@ -33,6 +33,13 @@ class StudyResults:
         return list(dict.fromkeys(r.label for r in self.planned))
 
     @property
+    def tasks(self) -> list[str]:
+        return [t.name for t in self.study.tasks]
+
+    def task(self, name: str):
+        return next(t for t in self.study.tasks if t.name == name)
+
+    @property
     def conditions(self) -> list[Condition]:
         return conditions(self.study)
 
@@ -40,14 +47,20 @@ class StudyResults:
     def missing(self) -> list[RunSpec]:
         return [r for r in self.planned if r.run_id not in self.stored]
 
-    def runs(self, label: str, condition: Condition) -> list[RunResult]:
-        """Stored runs of one algorithm under one condition, in seed order."""
-        return [self.stored[r.run_id] for r in self.planned
-                if r.label == label and r.condition == condition and r.run_id in self.stored]
+    def runs(self, label: str, condition: Condition, task: str | None = None) -> list[RunResult]:
+        """Stored runs of one algorithm under one condition on one task, in seed order.
 
-    def series(self, label: str, condition: Condition, name: str) -> np.ndarray:
+        ``task`` may be left out in a study of one task."""
+        if task is None:
+            if len(self.study.tasks) > 1:
+                raise ValueError("this study has several tasks: say which")
+            task = self.study.tasks[0].name
+        return [self.stored[r.run_id] for r in self.planned
+                if r.label == label and r.condition == condition and r.task == task and r.run_id in self.stored]
+
+    def series(self, label: str, condition: Condition, name: str, task: str | None = None) -> np.ndarray:
         """Array ``name`` of every stored seed, stacked: ``[seeds, ...]`` (empty if none stored)."""
-        runs = self.runs(label, condition)
+        runs = [r for r in self.runs(label, condition, task) if name in r.arrays]
         return np.stack([r.arrays[name] for r in runs]) if runs else np.empty((0,))
 
     def budget_unit(self, label: str) -> str:

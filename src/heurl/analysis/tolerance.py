@@ -42,6 +42,7 @@ class RunScores:
 
 @dataclass(frozen=True)
 class ToleranceRow:
+    task: str
     algorithm: str
     condition: str
     error_rate: float | None
@@ -85,19 +86,25 @@ def run_scores(success: np.ndarray, spec: AnalysisSpec) -> RunScores:
 def tolerance_table(results: StudyResults) -> list[ToleranceRow]:
     spec = results.study.analysis
     rows = []
-    for label in results.labels:
-        scores: dict[Condition, RunScores] = {}
-        for condition in results.conditions:
-            success = results.series(label, condition, "eval/success_rate")
-            if len(success):
-                scores[condition] = run_scores(success, spec)
-        for condition, s in scores.items():
-            reference = scores.get(results.reference_condition(condition))
-            rows.append(_row(label, condition, s, reference, spec))
+    for task in results.tasks:
+        for label in results.labels:
+            scores: dict[Condition, RunScores] = {}
+            for condition in results.conditions:
+                success = results.series(label, condition, "eval/success_rate", task)
+                if len(success):
+                    scores[condition] = run_scores(success, spec)
+            for condition, s in scores.items():
+                reference = scores.get(results.reference_condition(condition))
+                rows.append(_row(task, label, condition, s, reference, spec))
     return rows
 
 
-def _row(label: str, condition: Condition, s: RunScores, reference: RunScores | None,
+def csv_columns(rows: list[ToleranceRow]) -> tuple[str, ...]:
+    """The issue's columns; a suite of several tasks says which task each row is."""
+    return (("task",) if len({r.task for r in rows}) > 1 else ()) + CSV_COLUMNS
+
+
+def _row(task: str, label: str, condition: Condition, s: RunScores, reference: RunScores | None,
          spec: AnalysisSpec) -> ToleranceRow:
     succeeded = (s.final >= spec.run_success).astype(float)
     p_succ = float(succeeded.mean())
@@ -129,7 +136,7 @@ def _row(label: str, condition: Condition, s: RunScores, reference: RunScores | 
         t, t0 = np.median(s.learning_time), np.median(reference.learning_time)
         ratio = float((t + 1) / (t0 + 1)) if np.isfinite(t0) else float("nan")
     return ToleranceRow(
-        algorithm=label, condition=condition.label,
+        task=task, algorithm=label, condition=condition.label,
         error_rate=condition.error_rate if condition.uses_heuristic else None,
         noise_rate=condition.noise_rate, noise_scale=condition.noise_scale, runs=len(succeeded),
         success_prob=p_succ, ci_low=float(low), ci_high=float(high), unstable=bool(reasons), untenable=untenable,
@@ -139,6 +146,7 @@ def _row(label: str, condition: Condition, s: RunScores, reference: RunScores | 
 
 @dataclass(frozen=True)
 class Thresholds:
+    task: str
     algorithm: str
     first_unstable: float | None  # the smallest error rate labelled unstable (None: none was)
     first_untenable: float | None
@@ -148,11 +156,11 @@ class Thresholds:
 def thresholds(rows: list[ToleranceRow]) -> list[Thresholds]:
     """Table 1 of the paper, measured: where each algorithm first becomes unstable and untenable."""
     out = []
-    for label in dict.fromkeys(r.algorithm for r in rows):
-        swept = sorted((r for r in rows if r.algorithm == label and r.error_rate is not None and not r.noise_rate),
-                       key=lambda r: r.error_rate)
+    for task, label in dict.fromkeys((r.task, r.algorithm) for r in rows):
+        swept = sorted((r for r in rows if r.task == task and r.algorithm == label and r.error_rate is not None
+                        and not r.noise_rate), key=lambda r: r.error_rate)
         unstable = next((r.error_rate for r in swept if r.unstable), None)
         untenable = next((r.error_rate for r in swept if r.untenable), None)
         stable = [r.error_rate for r in swept if unstable is None or r.error_rate < unstable]
-        out.append(Thresholds(label, unstable, untenable, max(stable) if stable else None))
+        out.append(Thresholds(task, label, unstable, untenable, max(stable) if stable else None))
     return out

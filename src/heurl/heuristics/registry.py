@@ -120,6 +120,7 @@ HEURISTICS = {"path_potential": PathPotential, "region": Region, "none": NoHeuri
 
 
 def parse_heuristic(data, field: str = "heuristic"):
+    """The heuristic's typed options; its ``build`` reports errors under ``field``."""
     if not isinstance(data, dict) or "name" not in data:
         raise ConfigError(f"{field}.name", "is required", f"choose one of {', '.join(HEURISTICS)}")
     name = data["name"]

@@ -10,7 +10,8 @@ import numpy as np
 
 from heurl.analysis.figures import learning_curves, visit_heatmaps
 from heurl.analysis.results import StudyResults
-from heurl.analysis.tolerance import CSV_COLUMNS, ToleranceRow, thresholds, tolerance_table
+from heurl.analysis.tolerance import ToleranceRow, csv_columns, thresholds, tolerance_table
+from heurl.analysis.trajectories import trajectory_figures
 from heurl.envs.frozen_lake import FrozenLake
 from heurl.study.store import ResultStore
 
@@ -36,93 +37,117 @@ def _fmt(value, digits: int = 2) -> str:
     return str(value)
 
 
-def _table(header: list[str], rows: list[list]) -> str:
+def table(header: list[str], rows: list[list]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
 
 
-def route_rows(results: StudyResults) -> list[list]:
-    """At the final evaluation: success, route shares and episode length, averaged over seeds."""
+def route_rows(results: StudyResults, task: str, prefix: str = "eval") -> list[list]:
+    """At the final evaluation (or a test protocol): success, route shares and episode length."""
     rows = []
     for label in results.labels:
         for condition in results.conditions:
-            success = results.series(label, condition, "eval/success_rate")
+            success = results.series(label, condition, f"{prefix}/success_rate", task)
             if not len(success):
                 continue
-            heuristic = results.series(label, condition, "eval/route_heuristic")[:, -1]
-            other = results.series(label, condition, "eval/route_other")[:, -1]
-            length = results.series(label, condition, "eval/length")[:, -1]
-            solved = success[:, -1] == 1.0
-            rows.append([label, condition.label, len(success), float(success[:, -1].mean()),
-                         float(heuristic.mean()), float(other.mean()),
+            success = success.reshape(len(success), -1)[:, -1]
+            last = lambda name: results.series(label, condition, f"{prefix}/{name}", task).reshape(  # noqa: E731
+                len(success), -1)[:, -1]
+            length, solved = last("length"), success == 1.0
+            rows.append([label, condition.label, len(success), float(success.mean()),
+                         float(last("route_heuristic").mean()), float(last("route_other").mean()),
                          float(np.median(length[solved])) if solved.any() else None])
     return rows
 
 
-def write_report(directory: str | Path) -> Path:
-    directory = Path(directory)
-    results = StudyResults.load(directory)
-    store = ResultStore(directory)
-    figures = directory / "figures"
-    rows = tolerance_table(results)
-    store.write_text("tolerance.csv", _csv([r.csv_row() for r in rows], CSV_COLUMNS))
-    store.write_text("tolerance_details.csv", _csv([r.csv_row() for r in rows], ToleranceRow.__dataclass_fields__))
+ROUTE_HEADER = ["algorithm", "condition", "runs", "success", "heuristic route", "other route",
+                "median length (solved seeds)"]
 
-    study = results.study
-    algorithm_of = {r.label: r.algorithm for r in results.planned}
-    parts = [f"# {study.name}", "", study.description.strip(), ""]
-    parts += [f"Runs stored: {len(results.stored)} of {len(results.planned)}"
-              + (f" ({len(results.missing)} missing: rerun `heurl study run` to finish)" if results.missing else "")
-              + f". Environment: {study.env.name} {study.env.options}; heuristic: {study.heuristic}.", ""]
 
-    parts += ["## Tolerance to misleading heuristics", "",
-              "One row per algorithm and condition. `success_prob` is the share of seeds whose final score "
-              f"(mean evaluation success over the last {study.analysis.final_fraction:.0%} of checkpoints) is at "
-              f"least {study.analysis.run_success}, with a {study.analysis.confidence:.0%} percentile-bootstrap "
-              "interval over seeds. Untenable: fewer than "
-              f"{study.analysis.untenable_below:.0%} of seeds succeed. Unstable: untenable, or relapses, spread or "
-              "a relapse test against e = 0 (errors.md §6; the criteria that fired are listed).", ""]
-    parts.append(_table(["algorithm", "condition", "runs", "success_prob", "CI low", "CI high", "unstable",
-                         "untenable", "why"],
-                        [[r.algorithm, r.condition, r.runs, r.success_prob, r.ci_low, r.ci_high, r.unstable,
-                          r.untenable, r.why_unstable] for r in rows]))
+def _tolerance_section(rows: list[ToleranceRow], algorithm_of: dict, spec) -> list[str]:
+    parts = ["One row per algorithm and condition. `success_prob` is the share of seeds whose final score "
+             f"(mean evaluation success over the last {spec.final_fraction:.0%} of checkpoints) is at least "
+             f"{spec.run_success}, with a {spec.confidence:.0%} percentile-bootstrap interval over seeds. "
+             f"Untenable: fewer than {spec.untenable_below:.0%} of seeds succeed. Unstable: untenable, or "
+             "relapses, spread or a relapse test against e = 0 (errors.md §6; the criteria that fired are listed).",
+             ""]
+    parts.append(table(["algorithm", "condition", "runs", "success_prob", "CI low", "CI high", "unstable",
+                        "untenable", "why"],
+                       [[r.algorithm, r.condition, r.runs, r.success_prob, r.ci_low, r.ci_high, r.unstable,
+                         r.untenable, r.why_unstable] for r in rows]))
     parts += ["", "Where each algorithm first becomes unstable and untenable, against the paper's Table 1:", ""]
     summary = []
     for t in thresholds(rows):
         paper = PAPER_TABLE_1.get(algorithm_of.get(t.algorithm, ""))
         summary.append([t.algorithm, t.first_unstable, t.first_untenable,
                         f"> {paper[0]}" if paper else "-", f"< {paper[1]}" if paper else "-"])
-    parts.append(_table(["algorithm", "first unstable e", "first untenable e", "paper: unstable", "paper: untenable"],
-                        summary))
-    parts += ["", "The table is also in `tolerance.csv` (and with every statistic in `tolerance_details.csv`).", ""]
+    parts.append(table(["algorithm", "first unstable e", "first untenable e", "paper: unstable",
+                        "paper: untenable"], summary))
+    return parts
 
-    parts += ["## Routes at the final evaluation", "",
-              "Greedy evaluation episodes; the heuristic route keeps to the cells the heuristic recommends.", ""]
-    parts.append(_table(["algorithm", "condition", "runs", "success", "heuristic route", "other route",
-                         "median length (solved seeds)"], route_rows(results)))
 
-    parts += ["", "## Learning curves", ""]
-    for path in learning_curves(results, figures)[:1]:
-        parts.append(f"![learning curves]({path.relative_to(directory)})")
-    learning_curves(results, figures, "eval/shaped_return", "error-free shaped return")
-    parts.append("")
+def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], directory: Path) -> list[str]:
+    study, figures = results.study, directory / "figures"
+    spec = results.task(task)
+    algorithm_of = {r.label: r.algorithm for r in results.planned}
+    level = "##" if len(results.tasks) == 1 else "###"
+    parts = []
+    if len(results.tasks) > 1:
+        parts += [f"## Task {task}", ""]
+    parts += [f"Environment: {spec.env.name} {spec.env.options}; heuristic: {spec.heuristic}.", ""]
+    parts += [f"{level} Tolerance to misleading heuristics", ""]
+    parts += _tolerance_section([r for r in rows if r.task == task], algorithm_of, study.analysis)
+    parts += ["", f"{level} Routes at the final evaluation", "",
+              "Evaluation episodes use the greedy (or mean) action; an episode follows the heuristic route if it "
+              "succeeds and keeps to the cells the heuristic recommends.", ""]
+    parts.append(table(ROUTE_HEADER, route_rows(results, task)))
+    for prefix, title in (("test_stochastic", "Test episodes, stochastic policy"),
+                          ("test_mean", "Test episodes, mean action")):
+        test_rows = route_rows(results, task, prefix)
+        if test_rows:
+            parts += ["", f"{title} (best checkpoint):", "", table(ROUTE_HEADER, test_rows)]
+
+    parts += ["", f"{level} Learning curves", ""]
+    curves = learning_curves(results, figures, task)
+    parts.append(f"![learning curves]({curves[0].relative_to(directory)})")
+    shaped = learning_curves(results, figures, task, "eval/shaped_return", "error-free shaped return")
+    parts += ["", f"![error-free shaped return]({shaped[0].relative_to(directory)})", ""]
     parts.append("Per condition: " + ", ".join(
-        f"[{c.label}](figures/curves_success_rate_{_slug(c)}.png)" for c in results.conditions))
+        f"[{c.label}]({p.relative_to(directory)})" for c, p in zip(results.conditions, curves[1:])))
 
-    env = study.env.build()
+    env = spec.env.build()
+    route = spec.heuristic.route(env, spec.env.options) if hasattr(spec.heuristic, "route") else None
     if isinstance(env, FrozenLake):
-        route = study.heuristic.route(env, study.env.options) if hasattr(study.heuristic, "route") else None
-        parts += ["", "## Visited cells", ""]
+        parts += ["", f"{level} Visited cells", ""]
         for metric, title in (("train/visits", "cells entered during training"),
                               ("eval/visits", "cells entered in greedy evaluations")):
-            for path in visit_heatmaps(results, figures, env.desc, route, metric, title):
+            for path in visit_heatmaps(results, figures, task, env.desc, route, metric, title):
                 parts.append(f"![{title}]({path.relative_to(directory)})")
-    parts += ["", "---", f"Made by `heurl study report {directory}`.", ""]
+    if hasattr(env, "maze_map"):
+        images = trajectory_figures(results, figures, task, env.maze_map, route or ())
+        if images:
+            parts += ["", f"{level} Trajectories", ""]
+            parts += [f"![trajectories]({p.relative_to(directory)})" for p in images]
+    return parts
+
+
+def write_report(directory: str | Path) -> Path:
+    directory = Path(directory)
+    results = StudyResults.load(directory)
+    store = ResultStore(directory)
+    rows = tolerance_table(results)
+    store.write_text("tolerance.csv", _csv([r.csv_row() for r in rows], csv_columns(rows)))
+    store.write_text("tolerance_details.csv", _csv([r.csv_row() for r in rows], ToleranceRow.__dataclass_fields__))
+
+    study = results.study
+    parts = [f"# {study.name}", "", study.description.strip(), ""]
+    parts += [f"Runs stored: {len(results.stored)} of {len(results.planned)}"
+              + (f" ({len(results.missing)} missing: rerun `heurl study run` to finish)" if results.missing else "")
+              + ".", ""]
+    for task in results.tasks:
+        parts += _task_section(results, task, rows, directory)
+    parts += ["", "The tolerance table is also in `tolerance.csv` (and with every statistic in "
+              "`tolerance_details.csv`).", "", "---", f"Made by `heurl study report {directory}`.", ""]
     return store.write_text("report.md", "\n".join(parts))
 
-
-def _slug(condition) -> str:
-    from heurl.analysis.figures import condition_slug
-
-    return condition_slug(condition)

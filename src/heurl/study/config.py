@@ -29,21 +29,22 @@ from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value,
 class EnvSpec:
     name: str
     options: dict = field(default_factory=dict)
+    where: str = field(default="env", compare=False)  # its place in the study file, for error messages
 
     def build(self):
-        """The environment, with option errors reported under ``env.``."""
+        """The environment, with option errors reported under where it was written."""
         try:
             factory = envs.factory(self.name)
         except ConfigError as error:
-            raise ConfigError("env.name", error.problem, error.fix) from None
+            raise ConfigError(f"{self.where}.name", error.problem, error.fix) from None
         accepted = inspect.signature(factory).parameters
         for key in self.options:
             if key not in accepted:
-                raise ConfigError(f"env.{key}", f"unknown option of {self.name}", suggest(key, accepted))
+                raise ConfigError(f"{self.where}.{key}", f"unknown option of {self.name}", suggest(key, accepted))
         try:
             return factory(**self.options)
         except ConfigError as error:
-            raise ConfigError(f"env.{error.field}", error.problem, error.fix) from None
+            raise ConfigError(f"{self.where}.{error.field}", error.problem, error.fix) from None
 
 
 @dataclass(frozen=True)
@@ -95,10 +96,19 @@ class AlgorithmEntry:
 
 
 @dataclass(frozen=True)
-class StudyConfig:
+class TaskSpec:
+    """One environment with its heuristic; a suite study has several."""
+
     name: str
     env: EnvSpec
     heuristic: Any
+    hyperparameters: dict = field(default_factory=dict)  # overrides for every algorithm that has the field
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    name: str
+    tasks: tuple[TaskSpec, ...]
     corruption: CorruptionSpec
     algorithms: tuple[AlgorithmEntry, ...]
     seeds: tuple[int, ...]
@@ -112,8 +122,9 @@ class StudyConfig:
         return hashlib.sha256(json.dumps(self.source, sort_keys=True).encode()).hexdigest()[:16]
 
 
-TOP_LEVEL = {"name", "description", "env", "heuristic", "corruption", "algorithms", "seeds",
+TOP_LEVEL = {"name", "description", "env", "heuristic", "tasks", "corruption", "algorithms", "seeds",
              "evaluation", "analysis", "execution"}
+TASK_KEYS = {"name", "env", "heuristic", "hyperparameters"}
 
 
 def load_study(path: str | Path) -> StudyConfig:
@@ -131,12 +142,10 @@ def parse_study(data: Any) -> StudyConfig:
     if not isinstance(data, dict):
         raise ConfigError("study", "expected a mapping at the top of the study file")
     check_keys(data, TOP_LEVEL, "")
-    for key in ("name", "env", "algorithms"):
+    for key in ("name", "algorithms"):
         if key not in data:
             raise ConfigError(key, "is required", "add it to the study file")
     name = parse_value(str, data["name"], "name")
-    env = _parse_env(data["env"])
-    heuristic = parse_heuristic(data.get("heuristic", {"name": next(iter(HEURISTICS))}))
     corruption = parse_dataclass(CorruptionSpec, data.get("corruption"), "corruption")
     for list_name in ("error_rates", "noise_rates"):
         for i, rate in enumerate(getattr(corruption, list_name)):
@@ -148,18 +157,27 @@ def parse_study(data: Any) -> StudyConfig:
             raise ConfigError(f"corruption.noise_scales[{i}]", f"{scale} is negative", "use n >= 0")
     evaluation = parse_dataclass(EvaluationSpec, data.get("evaluation"), "evaluation")
     algorithms = _parse_algorithms(data["algorithms"], evaluation)
-    built_env = env.build()  # validates the map and options now, not in a worker later
-    heuristic_for(heuristic, built_env, env)
-    for i, entry in enumerate(algorithms):
-        if algorithm(entry.name).needs_discrete_observations and not isinstance(
-                built_env.observation_space, envs.Discrete):
-            raise ConfigError(f"algorithms[{i}].name", f"{entry.name} needs discrete observations",
-                              f"{env.name} has continuous ones: choose an algorithm for them")
+    tasks = _parse_tasks(data)
+    for t, task in enumerate(tasks):
+        where = f"tasks[{t}]" if "tasks" in data else ""
+        built_env = task.env.build()  # validates the map and options now, not in a worker later
+        heuristic_for(task.heuristic, built_env, task.env, f"{where}.heuristic" if where else "heuristic")
+        for i, entry in enumerate(algorithms):
+            if algorithm(entry.name).needs_discrete_observations and not isinstance(
+                    built_env.observation_space, envs.Discrete):
+                raise ConfigError(f"algorithms[{i}].name", f"{entry.name} needs discrete observations",
+                                  f"{task.env.name} has continuous ones: choose an algorithm for them")
+            config_for(entry, task, f"{where}.hyperparameters")
+        known = set().union(*({f.name for f in dataclasses.fields(algorithm(e.name).config_class)}
+                              for e in algorithms))
+        for key in task.hyperparameters:
+            if key not in known:
+                raise ConfigError(f"{where}.hyperparameters.{key}", "no algorithm of the study has it",
+                                  suggest(key, known))
     return StudyConfig(
         name=name,
         description=parse_value(str, data.get("description", ""), "description"),
-        env=env,
-        heuristic=heuristic,
+        tasks=tasks,
         corruption=corruption,
         algorithms=algorithms,
         seeds=_parse_seeds(data.get("seeds", 15)),
@@ -170,15 +188,61 @@ def parse_study(data: Any) -> StudyConfig:
     )
 
 
-def heuristic_for(spec, env, env_spec: EnvSpec):
-    return spec.build(env, env_spec.options)
+def _parse_tasks(data: dict) -> tuple[TaskSpec, ...]:
+    """Either one ``env`` (+ ``heuristic``) at the top, or a list of ``tasks`` each with its own."""
+    if "tasks" in data:
+        for key in ("env", "heuristic"):
+            if key in data:
+                raise ConfigError(key, "is given beside tasks", "move it into each task, or drop tasks")
+        items = data["tasks"]
+        if not isinstance(items, list) or not items:
+            raise ConfigError("tasks", "expected a non-empty list", "e.g. - {name: FL-A, env: {...}}")
+        tasks = []
+        for i, item in enumerate(items):
+            where = f"tasks[{i}]"
+            if not isinstance(item, dict):
+                raise ConfigError(where, "expected a mapping with name, env and heuristic")
+            check_keys(item, TASK_KEYS, where)
+            for key in ("name", "env"):
+                if key not in item:
+                    raise ConfigError(f"{where}.{key}", "is required")
+            hp = item.get("hyperparameters") or {}
+            if not isinstance(hp, dict):
+                raise ConfigError(f"{where}.hyperparameters", "expected a mapping")
+            tasks.append(TaskSpec(parse_value(str, item["name"], f"{where}.name"),
+                                  _parse_env(item["env"], f"{where}.env"),
+                                  parse_heuristic(item.get("heuristic", {"name": "none"}), f"{where}.heuristic"),
+                                  dict(hp)))
+        names = [t.name for t in tasks]
+        if len(set(names)) != len(names):
+            raise ConfigError("tasks", "two tasks share a name", "give each task its own name")
+        return tuple(tasks)
+    if "env" not in data:
+        raise ConfigError("env", "is required", "add env (or a list of tasks) to the study file")
+    env = _parse_env(data["env"])
+    heuristic = parse_heuristic(data.get("heuristic", {"name": next(iter(HEURISTICS))}))
+    name = str(env.options.get("map") or env.options.get("id") or env.name)
+    return (TaskSpec(name, env, heuristic),)
 
 
-def _parse_env(data) -> EnvSpec:
+def config_for(entry: AlgorithmEntry, task: TaskSpec, where: str = "hyperparameters"):
+    """The entry's config with the task's overrides of the fields it has."""
+    config_class = type(entry.config)
+    names = {f.name for f in dataclasses.fields(config_class)}
+    changes = {k: parse_field(config_class, k, v, f"{where}.{k}") for k, v in task.hyperparameters.items()
+               if k in names}
+    return _checked(dataclasses.replace(entry.config, **changes), where) if changes else entry.config
+
+
+def heuristic_for(spec, env, env_spec: EnvSpec, where: str = "heuristic"):
+    return spec.build(env, env_spec.options, where)
+
+
+def _parse_env(data, where: str = "env") -> EnvSpec:
     if not isinstance(data, dict) or "name" not in data:
-        raise ConfigError("env.name", "is required", "e.g. name: FrozenLake")
+        raise ConfigError(f"{where}.name", "is required", "e.g. name: FrozenLake")
     options = {k: v for k, v in data.items() if k != "name"}
-    return EnvSpec(name=parse_value(str, data["name"], "env.name"), options=options)
+    return EnvSpec(name=parse_value(str, data["name"], f"{where}.name"), options=options, where=where)
 
 
 def _parse_seeds(value) -> tuple[int, ...]:
@@ -253,10 +317,11 @@ def _checked(config, where: str):
     return config
 
 
-def configs_of(entry: AlgorithmEntry) -> list:
-    """The entry's config for every point of its sweep."""
+def configs_of(entry: AlgorithmEntry, task: TaskSpec) -> list:
+    """The entry's config on ``task`` for every point of its sweep."""
+    config = config_for(entry, task)
     if not entry.sweep:
-        return [entry.config]
+        return [config]
     names = list(entry.sweep)
-    return [dataclasses.replace(entry.config, **dict(zip(names, values)))
+    return [dataclasses.replace(config, **dict(zip(names, values)))
             for values in itertools.product(*(entry.sweep[n] for n in names))]

@@ -17,7 +17,7 @@ from typing import Any
 
 from heurl.heuristics.params import HeuristicParams
 from heurl.hyperparameters import static_part
-from heurl.study.config import AlgorithmEntry, EnvSpec, StudyConfig, configs_of
+from heurl.study.config import AlgorithmEntry, EnvSpec, StudyConfig, TaskSpec, configs_of
 
 DEFAULT_MAX_CHUNK_RUNS = 64
 
@@ -44,6 +44,7 @@ class Condition:
 @dataclass(frozen=True)
 class RunSpec:
     run_id: str
+    task: str
     algorithm: str
     label: str
     config: Any
@@ -53,7 +54,7 @@ class RunSpec:
 
     def describe(self) -> dict:
         """JSON-ready identity of the run."""
-        return dict(run_id=self.run_id, algorithm=self.algorithm, label=self.label,
+        return dict(run_id=self.run_id, task=self.task, algorithm=self.algorithm, label=self.label,
                     config=_jsonable(dataclasses.asdict(self.config)),
                     condition=dataclasses.asdict(self.condition), condition_label=self.condition.label,
                     heuristic_params={k: float(v) for k, v in dataclasses.asdict(self.heuristic_params).items()},
@@ -82,21 +83,22 @@ def conditions(study: StudyConfig) -> list[Condition]:
 
 def plan_runs(study: StudyConfig) -> list[RunSpec]:
     runs = []
-    for entry in study.algorithms:
-        for config in configs_of(entry):
-            label = entry.label
-            if entry.sweep:  # each point of a sweep is analysed as an algorithm of its own
-                label += " [" + ", ".join(f"{k}={getattr(config, k)}" for k in entry.sweep) + "]"
-            for condition in conditions(study):
-                params = heuristic_params(study, config, condition)
-                for seed in study.seeds:
-                    runs.append(RunSpec(_run_id(study, entry, config, condition, seed), entry.name, label,
-                                        config, condition, params, seed))
+    for task in study.tasks:
+        for entry in study.algorithms:
+            for config in configs_of(entry, task):
+                label = entry.label
+                if entry.sweep:  # each point of a sweep is analysed as an algorithm of its own
+                    label += " [" + ", ".join(f"{k}={getattr(config, k)}" for k in entry.sweep) + "]"
+                for condition in conditions(study):
+                    params = heuristic_params(task, config, condition)
+                    for seed in study.seeds:
+                        runs.append(RunSpec(_run_id(task, entry, config, condition, seed), task.name, entry.name,
+                                            label, config, condition, params, seed))
     return runs
 
 
-def heuristic_params(study: StudyConfig, config, condition: Condition) -> HeuristicParams:
-    gamma_shape = study.heuristic.gamma_shape
+def heuristic_params(task: TaskSpec, config, condition: Condition) -> HeuristicParams:
+    gamma_shape = task.heuristic.gamma_shape
     return HeuristicParams(
         scale=1.0 if condition.uses_heuristic else 0.0,
         gamma_shape=float(config.gamma if gamma_shape is None else gamma_shape),
@@ -106,21 +108,23 @@ def heuristic_params(study: StudyConfig, config, condition: Condition) -> Heuris
 def plan_chunks(study: StudyConfig, runs: list[RunSpec]) -> list[Chunk]:
     groups: dict[tuple, list[RunSpec]] = {}
     for run in runs:
-        groups.setdefault((run.algorithm, static_part(run.config)), []).append(run)
+        groups.setdefault((run.task, run.algorithm, static_part(run.config)), []).append(run)
+    tasks = {task.name: task for task in study.tasks}
     max_runs = study.execution.chunk_runs or DEFAULT_MAX_CHUNK_RUNS
     chunks = []
-    for (algorithm, _), members in groups.items():
+    for (task, algorithm, _), members in groups.items():
         n_chunks = math.ceil(len(members) / max_runs)
         size = math.ceil(len(members) / n_chunks)
         for start in range(0, len(members), size):
             part = tuple(members[start:start + size])
             chunk_id = hashlib.sha256("".join(r.run_id for r in part).encode()).hexdigest()[:16]
-            chunks.append(Chunk(chunk_id, algorithm, study.env, study.heuristic, part, size))
+            chunks.append(Chunk(chunk_id, algorithm, tasks[task].env, tasks[task].heuristic, part, size))
     return chunks
 
 
-def _run_id(study: StudyConfig, entry: AlgorithmEntry, config, condition: Condition, seed: int) -> str:
-    identity = dict(env=dataclasses.asdict(study.env), heuristic=dataclasses.asdict(study.heuristic),
+def _run_id(task: TaskSpec, entry: AlgorithmEntry, config, condition: Condition, seed: int) -> str:
+    identity = dict(task=task.name, env=dict(name=task.env.name, options=task.env.options),
+                    heuristic=dataclasses.asdict(task.heuristic),
                     algorithm=entry.name, label=entry.label, config=dataclasses.asdict(config),
                     condition=dataclasses.asdict(condition), seed=seed)
     return hashlib.sha256(json.dumps(_jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
