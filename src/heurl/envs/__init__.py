@@ -23,7 +23,15 @@ def _make_gymnax(id: str, max_episode_steps: int | None = None) -> GymnaxEnv:
     return GymnaxEnv(id, max_episode_steps)
 
 
-_REGISTRY = {"FrozenLake": _make_frozen_lake, "Gymnax": _make_gymnax, "PointMaze": make_point_maze}
+def _make_brax(id: str, max_episode_steps: int = 1000, backend: str = "generalized"):
+    """Brax locomotion (needs brax); 1000 steps is Brax's own episode length."""
+    from heurl.envs.brax_envs import BraxEnv
+
+    return BraxEnv(id, max_episode_steps, backend)
+
+
+_REGISTRY = {"FrozenLake": _make_frozen_lake, "Gymnax": _make_gymnax, "PointMaze": make_point_maze,
+             "Brax": _make_brax}
 
 
 def factory(name: str):

@@ -10,9 +10,11 @@ import numpy as np
 from heurl.envs.frozen_lake import FrozenLake
 from heurl.envs.frozen_lake_maps import BUILTIN_MAPS, validate_path
 from heurl.errors import ConfigError
+from heurl.heuristics.designed import Designed
 from heurl.heuristics.path_potential import path_potential_table, tabular_shaping
 from heurl.heuristics.region import RegionHeuristic
 from heurl.heuristics.shaping import PotentialShaping
+from heurl.heuristics.task_heuristics import AcrobotHeight, LocomotionShaped, MountainCarEnergy
 from heurl.hyperparameters import param
 from heurl.parsing import parse_dataclass, suggest
 
@@ -116,7 +118,9 @@ class Region:
         return point_maze_map(name).desired_region
 
 
-HEURISTICS = {"path_potential": PathPotential, "region": Region, "none": NoHeuristic}
+HEURISTICS = {"path_potential": PathPotential, "region": Region, "none": NoHeuristic,
+              "mountain_car_energy": MountainCarEnergy, "acrobot_height": AcrobotHeight, "designed": Designed,
+              "locomotion_shaped": LocomotionShaped}
 
 
 def parse_heuristic(data, field: str = "heuristic"):
