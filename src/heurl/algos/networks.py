@@ -10,9 +10,35 @@ frame stacking, since velocity is in the vector observation.
 
 from __future__ import annotations
 
+import math
+
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+
+def orthogonal(scale: float):
+    """``jax.nn.initializers.orthogonal``, its QR done by Gram-Schmidt in plain JAX.
+
+    The same draws give the same matrix up to rounding: Q of the QR of a Gaussian matrix with R's
+    diagonal positive, over the kernel flattened to (inputs, outputs) as the stock initializer does.
+    LAPACK's batched QR, which the stock initializer calls once a study vmaps ``train`` over runs,
+    can deadlock XLA:CPU's thread pool (jaxlib 0.10.2, two cores).
+    """
+    def init(key, shape, dtype=jnp.float32):
+        rows, cols = math.prod(shape[:-1]), shape[-1]
+        z = jax.random.normal(key, (max(rows, cols), min(rows, cols)), dtype)
+
+        def column(j, q):
+            v = z[:, j]
+            earlier = jnp.arange(z.shape[1]) < j
+            for _ in range(2):  # projecting out twice keeps Gram-Schmidt orthogonal to rounding
+                v = v - q @ jnp.where(earlier, q.T @ v, 0.0)
+            return q.at[:, j].set(v / jnp.linalg.norm(v))
+
+        q = jax.lax.fori_loop(0, z.shape[1], column, jnp.zeros_like(z))
+        return (scale * (q.T if rows < cols else q)).reshape(shape)
+    return init
 
 
 class DrQEncoder(nn.Module):
@@ -21,12 +47,12 @@ class DrQEncoder(nn.Module):
     @nn.compact
     def __call__(self, image: jax.Array) -> jax.Array:
         x = image - 0.5
-        relu_gain = nn.initializers.orthogonal(jnp.sqrt(2.0))  # DrQ-v2's weight_init for convolutions
+        relu_gain = orthogonal(float(jnp.sqrt(2.0)))  # DrQ-v2's weight_init for convolutions
         for stride in (2, 1, 1, 1):
             x = nn.relu(nn.Conv(32, (3, 3), strides=(stride, stride), padding="VALID", kernel_init=relu_gain,
                                 bias_init=nn.initializers.zeros)(x))
         x = x.reshape(*x.shape[:-3], -1)
-        x = nn.Dense(self.feature_dim, kernel_init=nn.initializers.orthogonal(1.0))(x)
+        x = nn.Dense(self.feature_dim, kernel_init=orthogonal(1.0))(x)
         return jnp.tanh(nn.LayerNorm()(x))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from heurl.algos import qlearning
+from heurl.algos import ppo, qlearning
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
 
@@ -22,6 +22,7 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     "qlearning": Algorithm("qlearning", qlearning.QLearningConfig, qlearning.train, "episodes",
                            needs_discrete_observations=True),
+    "ppo": Algorithm("ppo", ppo.PPOConfig, ppo.train, "steps"),
 }
 
 

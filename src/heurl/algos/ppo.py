@@ -1,0 +1,472 @@
+"""PPO for continuous actions: CleanRL's ``ppo_continuous_action.py`` as one pure, vmappable train function.
+
+Read it as CleanRL's script: ``num_envs`` environments (vmapped inside the run) take ``num_steps``
+steps with a Gaussian policy; GAE turns the rollout into advantages; ``update_epochs`` passes over
+``num_minibatches`` shuffled minibatches minimise the clipped surrogate, the clipped value loss and
+the entropy bonus with Adam (eps 1e-5, gradients clipped to ``max_grad_norm``, learning rate annealed
+linearly to 0 over the iterations). The whole run is a ``lax.scan`` over iterations, so a study
+vmaps it across runs.
+
+The learner's reward is the task reward plus the scaled, corrupted heuristic term:
+``r' = r + scale * F'(s, s')``. The rollout keeps ``r`` and ``F'`` apart until ``learner_rewards``
+adds them, for learners such as HEPO that need both.
+
+Choices beyond CleanRL, each a config field:
+
+* Truncation: where an episode is truncated (time limit), the advantage bootstraps from the value
+  of the true final observation, not of the reset one, and does not run on into the next episode
+  (``bootstrap_truncated``). CleanRL (with Gymnasium 0.29 and now 1.x) treats truncation as termination;
+  ``bootstrap_truncated=False`` does the same.
+* Normalization (``norm_obs``, ``norm_reward``, on by default as in CleanRL): Gymnasium's
+  NormalizeObservation and NormalizeReward, clipped to ``clip_obs`` and ``clip_reward`` (both 10),
+  see ``normalization``. With several environments the statistics are shared by all of a run's
+  environments, so that evaluation can use them. Reward normalization divides ``r'`` by the running
+  standard deviation of its discounted return, so it rescales the heuristic term and its sign flips
+  together with the task reward; the ``train/*`` records keep the raw ``r'`` and its parts. The
+  statistics never forget: on Point Maze with the region heuristic, the -1 steps outside the region
+  early in training keep the standard deviation large, the later progress and goal rewards shrink
+  to noise, and PPO stops short of the goal (1 seed in 15 reached it at e = 0 with it, 3 in 4
+  without it), so the Point Maze study turns it off.
+* Map images (``map_observation`` of Point Maze): the image goes through DrQ-v2's encoder, whose
+  features join the (normalized) vector in front of the actor and critic MLPs. Actor and critic share
+  that encoder and train it with the joint loss, as CleanRL's Atari PPO shares its convolutional
+  trunk.
+
+Every ``eval_every`` environment steps (after the first iteration that reaches each multiple) the
+mean action plays ``eval_episodes`` episodes; the parameters with the best evaluation (success
+rate, ties broken by the error-free shaped return) are kept and, after training, play
+``test_episodes`` episodes with the stochastic policy and as many with the mean action (the
+paper's Fig. 7). CleanRL's ``target_kl`` early stop (off by default there) is not implemented.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from heurl.algos.networks import DrQEncoder, orthogonal
+from heurl.algos.normalization import (RunningMeanStd, normalized, observation_step, return_stats,
+                                       running_mean_std, scaled_rewards, updated)
+from heurl.algos.policy_episodes import evaluate
+from heurl.algos.records import evaluation_records
+from heurl.envs.core import Environment, step_autoreset
+from heurl.envs.point_maze import MapObservation
+from heurl.errors import ConfigError
+from heurl.heuristics import HeuristicParams, corrupt
+from heurl.heuristics.corruption import corruption_draws
+from heurl.hyperparameters import hyperparameters, param
+
+PATH_EPISODES = 3  # evaluation episodes per checkpoint whose paths are kept
+
+
+@hyperparameters
+class PPOConfig:
+    total_timesteps: int = param(1_000_000, within=(1, None), doc="environment steps of the run")
+    learning_rate: float = param(3e-4, within=(0.0, None), doc="Adam's step size (annealed with anneal_lr)")
+    num_envs: int = param(1, within=(1, None), doc="parallel environments of one run")
+    num_steps: int = param(2048, within=(1, None), doc="steps per environment per rollout")
+    anneal_lr: bool = param(True, doc="anneal the learning rate linearly to 0 over the iterations")
+    gamma: float = param(0.99, within=(0.0, 1.0), doc="discount")
+    gae_lambda: float = param(0.95, within=(0.0, 1.0), doc="lambda of generalized advantage estimation")
+    num_minibatches: int = param(32, within=(1, None), doc="minibatches per epoch")
+    update_epochs: int = param(10, within=(1, None), doc="passes over each rollout")
+    norm_adv: bool = param(True, doc="normalize advantages per minibatch")
+    clip_coef: float = param(0.2, within=(0.0, None), doc="surrogate (and value) clipping")
+    clip_vloss: bool = param(True, doc="clip the value loss as PPO's reference code does")
+    ent_coef: float = param(0.0, within=(0.0, None), doc="weight of the entropy bonus")
+    vf_coef: float = param(0.5, within=(0.0, None), doc="weight of the value loss")
+    max_grad_norm: float = param(0.5, within=(0.0, None), doc="global gradient norm clip")
+    norm_obs: bool = param(True, doc="Gymnasium NormalizeObservation on the vector observation")
+    norm_reward: bool = param(True, doc="Gymnasium NormalizeReward on r' (rescales the heuristic and its flips)")
+    clip_obs: float = param(10.0, within=(0.0, None), doc="clip of the normalized observation")
+    clip_reward: float = param(10.0, within=(0.0, None), doc="clip of the normalized reward")
+    bootstrap_truncated: bool = param(True, doc="bootstrap truncated episodes from their true final observation")
+    eval_every: int = param(5_000, within=(1, None), doc="environment steps between evaluations")
+    eval_episodes: int = param(15, within=(1, None), doc="mean-action episodes per evaluation")
+    test_episodes: int = param(15, within=(1, None), doc="test episodes per protocol after training")
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps
+
+    @property
+    def num_iterations(self) -> int:
+        return self.total_timesteps // self.batch_size
+
+    def check(self) -> None:
+        if self.batch_size % self.num_minibatches:
+            raise ConfigError("num_minibatches", f"{self.num_minibatches} does not divide num_envs * num_steps "
+                              f"= {self.batch_size}", "choose a divisor of the rollout size")
+        if self.num_iterations * self.batch_size < self.eval_every:
+            raise ConfigError("total_timesteps", f"{self.total_timesteps} steps allow no evaluation every "
+                              f"{self.eval_every}", "train for at least eval_every steps")
+
+
+def evaluation_iterations(config: PPOConfig) -> np.ndarray:
+    """Iterations (1-based) after which an evaluation runs: the first to reach each multiple of eval_every."""
+    steps = np.arange(1, config.num_iterations + 1) * config.batch_size
+    reached = steps // config.eval_every > (steps - config.batch_size) // config.eval_every
+    return np.flatnonzero(reached) + 1
+
+
+# --- The pieces HEPO reuses: advantages and losses, as pure functions ---------------------------------
+
+def gae_advantages(rewards, values, next_values, terminal, done, gamma, gae_lambda) -> jax.Array:
+    """Generalized advantage estimates over ``[steps, ...]`` arrays.
+
+    ``next_values[t]`` is the value of the state step t reached (for a truncated step: of its true
+    final observation); ``terminal`` drops it, ``done`` stops the recursion at an episode's end.
+    """
+    deltas = rewards + gamma * next_values * (1.0 - terminal) - values
+
+    def backward(next_advantage, x):
+        delta, done = x
+        advantage = delta + gamma * gae_lambda * (1.0 - done) * next_advantage
+        return advantage, advantage
+
+    _, advantages = jax.lax.scan(backward, jnp.zeros_like(deltas[0]), (deltas, done.astype(deltas.dtype)),
+                                 reverse=True)
+    return advantages
+
+
+def next_state_values(values, last_value, final_values, done) -> jax.Array:
+    """Value of the state each step reached: that of the next step's observation, or, where the episode
+    ended and the next observation is a reset one, that of the true final observation."""
+    return jnp.where(done, final_values, jnp.concatenate([values[1:], last_value[None]]))
+
+
+def clipped_surrogate_loss(ratio, advantages, clip_coef) -> jax.Array:
+    """PPO's clipped objective, negated to be minimised."""
+    return jnp.maximum(-advantages * ratio, -advantages * jnp.clip(ratio, 1.0 - clip_coef, 1.0 + clip_coef)).mean()
+
+
+def value_loss(values, old_values, returns, clip_coef=None) -> jax.Array:
+    """Half the squared error; with ``clip_coef`` the worse of it and that of the value moved at most
+    ``clip_coef`` from ``old_values``."""
+    unclipped = (values - returns) ** 2
+    if clip_coef is None:
+        return 0.5 * unclipped.mean()
+    clipped = (old_values + jnp.clip(values - old_values, -clip_coef, clip_coef) - returns) ** 2
+    return 0.5 * jnp.maximum(unclipped, clipped).mean()
+
+
+def normalized_advantages(advantages) -> jax.Array:
+    # torch's std, as CleanRL uses it, has Bessel's correction
+    return (advantages - advantages.mean()) / (advantages.std(ddof=1) + 1e-8)
+
+
+def gaussian_log_prob(mean, log_std, action) -> jax.Array:
+    """Log density of a diagonal Gaussian, summed over the action's dimensions."""
+    z = (action - mean) / jnp.exp(log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * jnp.log(2.0 * jnp.pi), axis=-1)
+
+
+def gaussian_entropy(log_std) -> jax.Array:
+    return jnp.sum(0.5 + 0.5 * jnp.log(2.0 * jnp.pi) + log_std, axis=-1)
+
+
+# --- Networks ----------------------------------------------------------------------------------------
+
+class MLP(nn.Module):
+    """CleanRL's 64-64 tanh network with orthogonal init (sqrt 2; the head's own scale), zero biases."""
+
+    features: int
+    head_scale: float
+
+    @nn.compact
+    def __call__(self, x):
+        def dense(width, scale):
+            return nn.Dense(width, kernel_init=orthogonal(scale), bias_init=nn.initializers.zeros)
+
+        x = jnp.tanh(dense(64, np.sqrt(2.0))(x))
+        x = jnp.tanh(dense(64, np.sqrt(2.0))(x))
+        return dense(self.features, self.head_scale)(x)
+
+
+class Agent(nn.Module):
+    """Separate actor (mean) and critic MLPs and a state-independent log-std, initially 0."""
+
+    action_dim: int
+
+    @nn.compact
+    def __call__(self, obs):
+        x = jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation) else obs
+        value = MLP(1, 1.0, name="critic")(x)[..., 0]
+        mean = MLP(self.action_dim, 0.01, name="actor_mean")(x)
+        log_std = self.param("actor_logstd", nn.initializers.zeros, (self.action_dim,))
+        return mean, log_std, value
+
+
+def vector_of(obs):
+    return obs.vector if isinstance(obs, MapObservation) else obs
+
+
+def with_vector(obs, vector):
+    return obs._replace(vector=vector) if isinstance(obs, MapObservation) else vector
+
+
+# --- Training ----------------------------------------------------------------------------------------
+
+class Transition(NamedTuple):
+    obs: jax.Array  # as the policy saw it (normalized)
+    action: jax.Array  # as sampled, before clipping to the action space
+    log_prob: jax.Array
+    value: jax.Array
+    task_reward: jax.Array
+    received_heuristic: jax.Array  # the corrupted term F', unscaled
+    true_heuristic: jax.Array  # the error-free term F
+    flipped: jax.Array
+    terminated: jax.Array
+    done: jax.Array  # terminated or truncated
+    final_value: jax.Array  # value of the true next observation, for bootstrapping truncations
+
+
+class Checkpoint(NamedTuple):
+    agent: dict
+    obs_stats: RunningMeanStd
+    success: jax.Array
+    shaped_return: jax.Array
+    x: jax.Array
+
+
+class Block(NamedTuple):
+    """Training sums since the last evaluation."""
+
+    finished_task_return: jax.Array
+    episodes: jax.Array
+    steps: jax.Array
+    learner_reward: jax.Array
+    received_heuristic: jax.Array
+    true_heuristic: jax.Array
+    flips: jax.Array
+    updates: jax.Array
+    losses: dict
+
+
+class Runner(NamedTuple):
+    agent: dict
+    opt_state: optax.OptState
+    env_state: object  # [envs]
+    obs: object  # [envs], normalized
+    obs_stats: RunningMeanStd
+    return_stats: object
+    episode_task_return: jax.Array  # [envs]
+    recent_path: jax.Array | None  # [max_episode_steps, 2]: env 0's latest positions
+    block: Block
+    best: Checkpoint
+    records: dict  # [checkpoints, ...] buffers filled at each evaluation
+
+
+LOSS_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
+
+
+def learner_rewards(task_reward, received_heuristic, params: HeuristicParams) -> jax.Array:
+    """r' = r + scale * F': the only place where the task reward and the heuristic term meet."""
+    return task_reward + params.scale * received_heuristic
+
+
+def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParams,
+          key: jax.Array) -> dict[str, jax.Array]:
+    """Train one agent; return its evaluation, training and test records as arrays."""
+    num_envs, num_steps = config.num_envs, config.num_steps
+    eval_at = evaluation_iterations(config)
+    is_evaluation = np.zeros(config.num_iterations, bool)
+    is_evaluation[eval_at - 1] = True
+    checkpoint_of = jnp.asarray(np.cumsum(is_evaluation) - 1)
+    is_evaluation = jnp.asarray(is_evaluation)
+    action_low, action_high = env.action_space.low, env.action_space.high
+    agent = Agent(int(np.prod(env.action_space.shape)))
+    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
+
+    def with_clipped_vector(obs, vector):
+        return with_vector(obs, jnp.clip(vector, -config.clip_obs, config.clip_obs))
+
+    def prepared(obs_stats, obs):
+        """What the networks see: the vector part normalized and clipped (if norm_obs)."""
+        return with_clipped_vector(obs, normalized(obs_stats, vector_of(obs))) if config.norm_obs else obs
+
+    def policy(agent_params, obs_stats, deterministic):
+        """The mean action where ``deterministic`` (which may be traced), else a sample."""
+        def act(key, obs):
+            mean, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
+            noise = jnp.where(deterministic, 0.0, jnp.exp(log_std) * jax.random.normal(key, mean.shape))
+            return jnp.clip(mean + noise, action_low, action_high)
+        return act
+
+    raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
+    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
+    obs_stats = updated(running_mean_std(vector_of(raw_obs).shape[1:]), vector_of(raw_obs))
+    agent_params = agent.init(init_key, jax.tree.map(lambda x: x[0], prepared(obs_stats, raw_obs)))
+
+    updates_per_iteration = config.update_epochs * config.num_minibatches
+
+    def learning_rate(count):
+        if not config.anneal_lr:
+            return config.learning_rate
+        return config.learning_rate * (1.0 - (count // updates_per_iteration) / config.num_iterations)
+
+    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(learning_rate, eps=1e-5))
+
+    def env_step(carry, xs):
+        agent_params, env_state, obs, obs_stats, episode_task_return = carry
+        step_key, draws = xs
+        action_key, env_key = jax.random.split(step_key)
+        mean, log_std, value = agent.apply(agent_params, obs)
+        action = mean + jnp.exp(log_std) * jax.random.normal(action_key, mean.shape)
+        out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
+            jax.random.split(env_key, num_envs), env_state, jnp.clip(action, action_low, action_high))
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
+        done = out.terminated | out.truncated
+        final_obs, next_obs = out.next_obs, out.obs
+        if config.norm_obs:
+            obs_stats, final_vector, next_vector = observation_step(obs_stats, vector_of(final_obs),
+                                                                    vector_of(next_obs), done)
+            final_obs, next_obs = with_clipped_vector(final_obs, final_vector), with_clipped_vector(next_obs, next_vector)
+        final_value = agent.apply(agent_params, final_obs)[2]
+        episode_task_return = episode_task_return + out.reward
+        transition = Transition(obs, action, gaussian_log_prob(mean, log_std, action), value, out.reward, received,
+                                true_term, flipped, out.terminated, done, final_value)
+        trace = (transition, jnp.where(done, episode_task_return, 0.0),
+                 None if position is None else position(out.next_state)[0])
+        carry = (agent_params, out.state, next_obs, obs_stats, jnp.where(done, 0.0, episode_task_return))
+        return carry, trace
+
+    def ppo_loss(agent_params, batch):
+        obs, action, old_log_prob, old_value, advantages, returns = batch
+        mean, log_std, value = agent.apply(agent_params, obs)
+        log_ratio = gaussian_log_prob(mean, log_std, action) - old_log_prob
+        ratio = jnp.exp(log_ratio)
+        if config.norm_adv:
+            advantages = normalized_advantages(advantages)
+        pg_loss = clipped_surrogate_loss(ratio, advantages, config.clip_coef)
+        v_loss = value_loss(value, old_value, returns, config.clip_coef if config.clip_vloss else None)
+        entropy = gaussian_entropy(log_std)  # the log-std is state-independent: one entropy for the batch
+        loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
+        return loss, dict(policy_loss=pg_loss, value_loss=v_loss, entropy=entropy,
+                          approx_kl=jnp.mean((ratio - 1.0) - log_ratio),
+                          clipfrac=jnp.mean(jnp.abs(ratio - 1.0) > config.clip_coef))
+
+    def minibatch_update(carry, batch):
+        agent_params, opt_state = carry
+        grads, losses = jax.grad(ppo_loss, has_aux=True)(agent_params, batch)
+        updates, opt_state = optimizer.update(grads, opt_state, agent_params)
+        return (optax.apply_updates(agent_params, updates), opt_state), losses
+
+    def epoch(carry, epoch_key, batch):
+        order = jax.random.permutation(epoch_key, config.batch_size).reshape(config.num_minibatches, -1)
+        return jax.lax.scan(minibatch_update, carry, jax.tree.map(lambda x: x[order], batch))
+
+    def iteration(runner: Runner, i):
+        step_keys = jax.random.split(jax.random.fold_in(rollout_key, i), num_steps)
+        draws = corruption_draws(jax.random.fold_in(corruption_key, i), (num_steps, num_envs))
+        (_, env_state, obs, obs_stats, episode_task_return), (rollout, finished_return, path) = jax.lax.scan(
+            env_step, (runner.agent, runner.env_state, runner.obs, runner.obs_stats, runner.episode_task_return),
+            (step_keys, draws))
+
+        raw_rewards = learner_rewards(rollout.task_reward, rollout.received_heuristic, params)
+        rewards, ret_stats = raw_rewards, runner.return_stats
+        if config.norm_reward:
+            ret_stats, rewards = scaled_rewards(ret_stats, raw_rewards, rollout.terminated, config.gamma)
+            rewards = jnp.clip(rewards, -config.clip_reward, config.clip_reward)
+        next_values = next_state_values(rollout.value, agent.apply(runner.agent, obs)[2], rollout.final_value,
+                                        rollout.done)
+        terminal = rollout.terminated if config.bootstrap_truncated else rollout.done
+        advantages = gae_advantages(rewards, rollout.value, next_values, terminal.astype(jnp.float32),
+                                    rollout.done, config.gamma, config.gae_lambda)
+        batch = jax.tree.map(lambda x: x.reshape(config.batch_size, *x.shape[2:]),
+                             (rollout.obs, rollout.action, rollout.log_prob, rollout.value, advantages,
+                              advantages + rollout.value))
+        epoch_keys = jax.random.split(jax.random.fold_in(shuffle_key, i), config.update_epochs)
+        (agent_params, opt_state), losses = jax.lax.scan(lambda c, k: epoch(c, k, batch),
+                                                         (runner.agent, runner.opt_state), epoch_keys)
+
+        block = runner.block
+        block = Block(
+            finished_task_return=block.finished_task_return + finished_return.sum(),
+            episodes=block.episodes + rollout.done.sum(),
+            steps=block.steps + config.batch_size,
+            learner_reward=block.learner_reward + raw_rewards.sum(),
+            received_heuristic=block.received_heuristic + rollout.received_heuristic.sum(),
+            true_heuristic=block.true_heuristic + rollout.true_heuristic.sum(),
+            flips=block.flips + rollout.flipped.sum(),
+            updates=block.updates + 1,
+            losses={k: block.losses[k] + losses[k].mean() for k in LOSS_NAMES})
+        recent_path = runner.recent_path
+        if position is not None:
+            recent_path = jnp.concatenate([recent_path, path.astype(recent_path.dtype)])[-env.max_episode_steps:]
+        runner = Runner(agent_params, opt_state, env_state, obs, obs_stats, ret_stats, episode_task_return,
+                        recent_path, block, runner.best, runner.records)
+        runner = jax.lax.cond(is_evaluation[i], evaluation, lambda r, i: r, runner, i)
+        return runner, None
+
+    def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
+        """This checkpoint's records, and the best checkpoint so far."""
+        k = checkpoint_of[i]
+        x = (i + 1) * config.batch_size
+        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
+                                 policy(runner.agent, runner.obs_stats, deterministic=True),
+                                 config.eval_episodes, position)
+        success = totals["success"].mean()
+        shaped_return = (totals["task_return"] + totals["true_heuristic"]).mean()
+        best = runner.best
+        better = (success > best.success) | ((success == best.success) & (shaped_return > best.shaped_return))
+        best = jax.tree.map(lambda new, old: jnp.where(better, new, old),
+                            Checkpoint(runner.agent, runner.obs_stats, success, shaped_return, x), best)
+        block = runner.block
+        entries = {"x": x, "totals": totals, **block_records(block)}
+        if position is not None:
+            entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
+            entries["train/path"] = runner.recent_path
+        return entries, best
+
+    def evaluation(runner: Runner, i):
+        entries, best = evaluated(runner, i)
+        records = jax.tree.map(lambda buffer, entry: buffer.at[checkpoint_of[i]].set(entry), runner.records, entries)
+        return runner._replace(best=best, records=records, block=empty_block())
+
+    def block_records(block: Block) -> dict:
+        steps = block.steps.astype(jnp.float32)
+        return {
+            "train/task_return": jnp.where(block.episodes > 0, block.finished_task_return / block.episodes, jnp.nan),
+            "train/episodes": block.episodes,
+            "train/learner_reward": block.learner_reward / steps,
+            "train/received_heuristic": block.received_heuristic / steps,
+            "train/true_heuristic": block.true_heuristic / steps,
+            "train/flip_rate": block.flips / steps,
+            **{f"losses/{k}": v / block.updates for k, v in block.losses.items()},
+        }
+
+    def empty_block() -> Block:
+        zero = jnp.float32(0.0)
+        return Block(zero, jnp.int32(0), jnp.int32(0), zero, zero, zero, jnp.int32(0), jnp.int32(0),
+                     {k: zero for k in LOSS_NAMES})
+
+    first_obs = prepared(obs_stats, raw_obs)
+    recent_path = None if position is None else jnp.zeros((env.max_episode_steps, 2), jnp.float16)
+    best = Checkpoint(agent_params, obs_stats, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
+    runner = Runner(agent_params, optimizer.init(agent_params), env_state, first_obs, obs_stats,
+                    return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block(), best, {})
+    entry_shapes = jax.eval_shape(lambda r: evaluated(r, 0)[0], runner)
+    runner = runner._replace(records=jax.tree.map(
+        lambda s: jnp.zeros((len(eval_at), *s.shape), s.dtype), entry_shapes))
+    runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
+
+    records = runner.records
+    out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
+    best = runner.best
+    # both test protocols in one vmapped call: one copy of the episode loop to compile instead of two
+    protocols = ("test_stochastic", "test_mean")
+    totals, paths = jax.vmap(lambda deterministic, k: evaluate(
+        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), config.test_episodes, position))(
+        jnp.array([False, True]), jax.random.split(test_key, len(protocols)))
+    for i, prefix in enumerate(protocols):
+        out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
+        if position is not None:
+            out[f"{prefix}/path"] = paths[i].astype(jnp.float16)
+    return out
