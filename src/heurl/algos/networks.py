@@ -47,7 +47,7 @@ class DrQEncoder(nn.Module):
     @nn.compact
     def __call__(self, image: jax.Array) -> jax.Array:
         x = image - 0.5
-        relu_gain = orthogonal(float(jnp.sqrt(2.0)))  # DrQ-v2's weight_init for convolutions
+        relu_gain = orthogonal(math.sqrt(2.0))  # DrQ-v2's weight_init for convolutions
         for stride in (2, 1, 1, 1):
             x = nn.relu(nn.Conv(32, (3, 3), strides=(stride, stride), padding="VALID", kernel_init=relu_gain,
                                 bias_init=nn.initializers.zeros)(x))
