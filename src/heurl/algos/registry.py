@@ -5,7 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from heurl.algos import ppo, qlearning
+from heurl.algos import dqn, qlearning
+from heurl.algos import sac
+from heurl.algos import hepo, ppo
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
 
@@ -22,7 +24,11 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     "qlearning": Algorithm("qlearning", qlearning.QLearningConfig, qlearning.train, "episodes",
                            needs_discrete_observations=True),
+    "dqn": Algorithm("dqn", dqn.DQNConfig, dqn.train, "episodes", needs_discrete_observations=False),
+    "sac": Algorithm("sac", sac.SACConfig, sac.train, "steps"),
     "ppo": Algorithm("ppo", ppo.PPOConfig, ppo.train, "steps"),
+    # HEPO and its baselines (J-only, H-only, J+H, PBRS, HuRL, EIPO, HEPO+PBRS): hyperparameters.method
+    "hepo": Algorithm("hepo", hepo.HEPOConfig, hepo.train, "steps"),
 }
 
 
