@@ -1,6 +1,6 @@
 """Point Maze environment steps per second: heurl's JAX backends against MuJoCo's own engines.
 
-    python bench/pointmaze_env.py --out bench/out/pointmaze_env.json
+    python bench/pointmaze_env.py --out bench/out
 
 Rows (all on map PM-A, uniform random actions):
 
@@ -143,7 +143,7 @@ def rollout_rows(batch: int, steps: int, repeats: int) -> list[dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="where to write the table as JSON")
+    parser.add_argument("--out", default="bench/out", help="directory of pointmaze_env.json")
     parser.add_argument("--env-steps", type=int, default=100_000,
                         help="environment steps per timed run and batch size (rollout length = this / batch)")
     parser.add_argument("--mjx-env-steps", type=int, default=20_000,
@@ -164,10 +164,11 @@ def main() -> None:
     meta = {"cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
             "jax": jax.__version__, "jax_backend": jax.default_backend(), "mujoco": mujoco.__version__,
             "map": "PM-A"}
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "pointmaze_env.json")
+    with open(path, "w") as f:
         json.dump({"meta": meta, "rows": rows}, f, indent=2)
-    print(f"wrote {args.out}")
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
