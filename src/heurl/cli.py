@@ -20,9 +20,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--workers", type=int, help="processes (default: the study's, else one per core)")
     run.add_argument("--chunk-runs", type=int, help="most runs per compiled batch")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--scale", type=float, default=1.0, help="multiply every training budget (for bigger machines)")
 
     check = study.add_parser("check", help="validate a study file and show its plan, training nothing")
     check.add_argument("study")
+    check.add_argument("--scale", type=float, default=1.0, help="check the study with its budgets multiplied")
 
     report = study.add_parser("report", help="write DIR/report.md, figures and tables from stored runs")
     report.add_argument("dir")
@@ -30,16 +32,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.action == "run":
+            from heurl.study.config import load_study
             from heurl.study.run import run_study
+            from heurl.study.scale import scaled_study
 
-            summary = run_study(args.study, args.out, args.workers, args.chunk_runs, not args.no_progress)
+            study = scaled_study(load_study(args.study), args.scale)
+            summary = run_study(study, args.out, args.workers, args.chunk_runs, not args.no_progress)
             print(f"{summary.trained} runs trained, {summary.already_stored} already stored, "
                   f"{summary.wall_time_s:.1f} s; results in {args.out}")
         elif args.action == "check":
             from heurl.study.config import load_study
             from heurl.study.plan import plan_chunks, plan_runs
+            from heurl.study.scale import scaled_study
 
-            config = load_study(args.study)
+            config = scaled_study(load_study(args.study), args.scale)
             runs = plan_runs(config)
             chunks = plan_chunks(config, runs)
             print(f"{config.name}: {len(runs)} runs in {len(chunks)} compiled chunks")

@@ -1,7 +1,9 @@
-"""PPO for continuous actions: CleanRL's ``ppo_continuous_action.py`` as one pure, vmappable train function.
+"""PPO: CleanRL's ``ppo_continuous_action.py`` (and ``ppo.py`` for discrete actions) as one pure,
+vmappable train function.
 
 Read it as CleanRL's script: ``num_envs`` environments (vmapped inside the run) take ``num_steps``
-steps with a Gaussian policy; GAE turns the rollout into advantages; ``update_epochs`` passes over
+steps with a Gaussian policy (a categorical one over logits where the action space is ``Discrete``,
+as CleanRL's ``ppo.py``; a ``Discrete`` observation, a Frozen Lake cell, is one-hot encoded); GAE turns the rollout into advantages; ``update_epochs`` passes over
 ``num_minibatches`` shuffled minibatches minimise the clipped surrogate, the clipped value loss and
 the entropy bonus with Adam (eps 1e-5, gradients clipped to ``max_grad_norm``, learning rate annealed
 linearly to 0 over the iterations). The whole run is a ``lax.scan`` over iterations, so a study
@@ -54,7 +56,7 @@ from heurl.algos.normalization import (RunningMeanStd, normalized, observation_s
                                        running_mean_std, scaled_rewards, updated)
 from heurl.algos.policy_episodes import evaluate
 from heurl.algos.records import evaluation_records
-from heurl.envs.core import Environment, step_autoreset
+from heurl.envs.core import Box, Discrete, Environment, step_autoreset
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
@@ -170,6 +172,97 @@ def gaussian_entropy(log_std) -> jax.Array:
     return jnp.sum(0.5 + 0.5 * jnp.log(2.0 * jnp.pi) + log_std, axis=-1)
 
 
+def categorical_log_prob(logits, action) -> jax.Array:
+    """Log-probability of integer ``action`` under softmax(``logits``), torch's Categorical.log_prob."""
+    log_p = jax.nn.log_softmax(logits, axis=-1)
+    return jnp.take_along_axis(log_p, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
+
+
+def categorical_entropy(logits) -> jax.Array:
+    log_p = jax.nn.log_softmax(logits, axis=-1)
+    return -jnp.sum(jnp.exp(log_p) * log_p, axis=-1)
+
+
+class Gaussian:
+    """A diagonal Gaussian over a ``Box``: the network's head is the mean, beside a free log-std."""
+
+    discrete = False
+
+    def __init__(self, space):
+        self.num_outputs = int(np.prod(space.shape))
+        self.low, self.high = space.low, space.high
+
+    def sample(self, key, head, log_std):
+        return head + jnp.exp(log_std) * jax.random.normal(key, head.shape)
+
+    def mode(self, head, log_std):
+        return head
+
+    def log_prob(self, head, log_std, action):
+        return gaussian_log_prob(head, log_std, action)
+
+    def entropy(self, head, log_std):
+        return gaussian_entropy(log_std)  # the log-std is state-independent: one entropy for the batch
+
+    def executed(self, action):
+        """What the environment gets: CleanRL's ClipAction wrapper."""
+        return jnp.clip(action, self.low, self.high)
+
+
+class Categorical:
+    """A categorical distribution over a ``Discrete`` space: the network's head is the logits."""
+
+    discrete = True
+
+    def __init__(self, space):
+        self.num_outputs = int(space.n)
+
+    def sample(self, key, head, log_std):
+        return jax.random.categorical(key, head)
+
+    def mode(self, head, log_std):
+        return jnp.argmax(head, axis=-1)
+
+    def log_prob(self, head, log_std, action):
+        return categorical_log_prob(head, action)
+
+    def entropy(self, head, log_std):
+        return categorical_entropy(head).mean()
+
+    def executed(self, action):
+        return action
+
+
+def action_distribution(space) -> Gaussian | Categorical:
+    return Categorical(space) if isinstance(space, Discrete) else Gaussian(space)
+
+
+class OneHotObservations:
+    """An environment whose ``Discrete`` observations become one-hot vectors, the input of the MLPs."""
+
+    def __init__(self, env):
+        self.env = env
+        self.observation_space = Box(0.0, 1.0, (env.observation_space.n,))
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def reset(self, key):
+        obs, state = self.env.reset(key)
+        return self._one_hot(obs), state
+
+    def step(self, key, state, action):
+        obs, *rest = self.env.step(key, state, action)
+        return (self._one_hot(obs), *rest)
+
+    def _one_hot(self, obs):
+        return jax.nn.one_hot(obs, self.observation_space.shape[0], dtype=jnp.float32)
+
+
+def with_vector_observations(env):
+    return OneHotObservations(env) if isinstance(env.observation_space, Discrete) else env
+
+
 # --- Networks ----------------------------------------------------------------------------------------
 
 class MLP(nn.Module):
@@ -189,14 +282,24 @@ class MLP(nn.Module):
 
 
 class Agent(nn.Module):
-    """Separate actor (mean) and critic MLPs and a state-independent log-std, initially 0."""
+    """Separate actor and critic MLPs. Continuous actions: the actor gives the mean, beside a
+    state-independent log-std, initially 0. Discrete actions: the actor gives the logits (CleanRL's
+    ``ppo.py``), and the log-std is None. ``critics > 1`` adds critic MLPs of their own, one per reward
+    stream, their values stacked on the last axis (HEPO's task and heuristic critics)."""
 
     action_dim: int
+    discrete: bool = False
+    critics: int = 1
 
     @nn.compact
     def __call__(self, obs):
         x = jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation) else obs
         value = MLP(1, 1.0, name="critic")(x)[..., 0]
+        if self.critics > 1:
+            value = jnp.stack([value] + [MLP(1, 1.0, name=f"critic_{i}")(x)[..., 0]
+                                         for i in range(1, self.critics)], axis=-1)
+        if self.discrete:
+            return MLP(self.action_dim, 0.01, name="actor")(x), None, value
         mean = MLP(self.action_dim, 0.01, name="actor_mean")(x)
         log_std = self.param("actor_logstd", nn.initializers.zeros, (self.action_dim,))
         return mean, log_std, value
@@ -279,8 +382,9 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
     is_evaluation[eval_at - 1] = True
     checkpoint_of = jnp.asarray(np.cumsum(is_evaluation) - 1)
     is_evaluation = jnp.asarray(is_evaluation)
-    action_low, action_high = env.action_space.low, env.action_space.high
-    agent = Agent(int(np.prod(env.action_space.shape)))
+    env = with_vector_observations(env)
+    distribution = action_distribution(env.action_space)
+    agent = Agent(distribution.num_outputs, distribution.discrete)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
 
     def with_clipped_vector(obs, vector):
@@ -293,9 +397,9 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
     def policy(agent_params, obs_stats, deterministic):
         """The mean action where ``deterministic`` (which may be traced), else a sample."""
         def act(key, obs):
-            mean, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
-            noise = jnp.where(deterministic, 0.0, jnp.exp(log_std) * jax.random.normal(key, mean.shape))
-            return jnp.clip(mean + noise, action_low, action_high)
+            head, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
+            action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
+            return distribution.executed(action)
         return act
 
     raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
@@ -316,10 +420,10 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         agent_params, env_state, obs, obs_stats, episode_task_return = carry
         step_key, draws = xs
         action_key, env_key = jax.random.split(step_key)
-        mean, log_std, value = agent.apply(agent_params, obs)
-        action = mean + jnp.exp(log_std) * jax.random.normal(action_key, mean.shape)
+        head, log_std, value = agent.apply(agent_params, obs)
+        action = distribution.sample(action_key, head, log_std)
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
-            jax.random.split(env_key, num_envs), env_state, jnp.clip(action, action_low, action_high))
+            jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
         true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
         received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
         done = out.terminated | out.truncated
@@ -330,7 +434,7 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
             final_obs, next_obs = with_clipped_vector(final_obs, final_vector), with_clipped_vector(next_obs, next_vector)
         final_value = agent.apply(agent_params, final_obs)[2]
         episode_task_return = episode_task_return + out.reward
-        transition = Transition(obs, action, gaussian_log_prob(mean, log_std, action), value, out.reward, received,
+        transition = Transition(obs, action, distribution.log_prob(head, log_std, action), value, out.reward, received,
                                 true_term, flipped, out.terminated, done, final_value)
         trace = (transition, jnp.where(done, episode_task_return, 0.0),
                  None if position is None else position(out.next_state)[0])
@@ -339,14 +443,14 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
     def ppo_loss(agent_params, batch):
         obs, action, old_log_prob, old_value, advantages, returns = batch
-        mean, log_std, value = agent.apply(agent_params, obs)
-        log_ratio = gaussian_log_prob(mean, log_std, action) - old_log_prob
+        head, log_std, value = agent.apply(agent_params, obs)
+        log_ratio = distribution.log_prob(head, log_std, action) - old_log_prob
         ratio = jnp.exp(log_ratio)
         if config.norm_adv:
             advantages = normalized_advantages(advantages)
         pg_loss = clipped_surrogate_loss(ratio, advantages, config.clip_coef)
         v_loss = value_loss(value, old_value, returns, config.clip_coef if config.clip_vloss else None)
-        entropy = gaussian_entropy(log_std)  # the log-std is state-independent: one entropy for the batch
+        entropy = distribution.entropy(head, log_std)
         loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
         return loss, dict(policy_loss=pg_loss, value_loss=v_loss, entropy=entropy,
                           approx_kl=jnp.mean((ratio - 1.0) - log_ratio),

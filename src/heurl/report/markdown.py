@@ -10,6 +10,8 @@ import numpy as np
 
 from heurl.analysis.figures import learning_curves, visit_heatmaps
 from heurl.analysis.results import StudyResults
+from heurl.analysis.suite import METRIC as SUITE_METRIC
+from heurl.analysis.suite import alpha_figure, suite_figures, suite_statistics
 from heurl.analysis.tolerance import ToleranceRow, csv_columns, thresholds, tolerance_table
 from heurl.analysis.trajectories import trajectory_figures
 from heurl.envs.frozen_lake import FrozenLake
@@ -132,6 +134,41 @@ def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], di
     return parts
 
 
+def _suite_section(results: StudyResults, directory: Path) -> list[str]:
+    """HEPO's suite statistics, for a study of several tasks with random and H-only entries."""
+    stats = suite_statistics(results) if len(results.tasks) > 1 else None
+    if stats is None:
+        return []
+    figures = directory / "figures"
+    spec = results.study.analysis
+    paths = suite_figures(stats, results, figures)
+    parts = ["## Suite: normalized task return", "",
+             f"Score of a run: its training task return (episodes pi finished) averaged over the last "
+             f"{spec.final_fraction:.0%} of checkpoints, normalized per task so that `{stats.random_label}` "
+             f"scores 0 and `{stats.reference_label}` 1. IQM over all runs of all {len(stats.tasks)} tasks and "
+             f"the probability of improving on `{stats.reference_label}`, with {spec.confidence:.0%} "
+             "stratified-bootstrap intervals (rliable's statistics).", ""]
+    rows = []
+    for label in stats.labels:
+        iqm = stats.iqm[label]
+        poi = stats.improvement.get(label, (None, None, None))
+        rows.append([label, len(stats.normalized[label]), *iqm, *poi])
+    parts.append(table(["algorithm", "runs per task", "IQM", "CI low", "CI high",
+                        f"P(> {stats.reference_label})", "CI low", "CI high"], rows))
+    parts += ["", f"![IQM]({paths['iqm'].relative_to(directory)})"]
+    if "improvement" in paths:
+        parts += ["", f"![probability of improvement]({paths['improvement'].relative_to(directory)})"]
+    parts += ["", f"![performance profiles]({paths['profiles'].relative_to(directory)})"]
+    alpha = alpha_figure(results, figures)
+    if alpha is not None:
+        parts += ["", "The Lagrange multiplier alpha over training:", "", f"![alpha]({alpha.relative_to(directory)})"]
+    parts += ["", "Training task return per task:", ""]
+    for task in results.tasks:
+        curves = learning_curves(results, figures, task, SUITE_METRIC, "training task return")
+        parts.append(f"![{task}]({curves[0].relative_to(directory)})")
+    return parts + [""]
+
+
 def write_report(directory: str | Path) -> Path:
     directory = Path(directory)
     results = StudyResults.load(directory)
@@ -145,6 +182,7 @@ def write_report(directory: str | Path) -> Path:
     parts += [f"Runs stored: {len(results.stored)} of {len(results.planned)}"
               + (f" ({len(results.missing)} missing: rerun `heurl study run` to finish)" if results.missing else "")
               + ".", ""]
+    parts += _suite_section(results, directory)
     for task in results.tasks:
         parts += _task_section(results, task, rows, directory)
     parts += ["", "The tolerance table is also in `tolerance.csv` (and with every statistic in "

@@ -1,0 +1,539 @@
+"""HEPO and its baselines: one PPO trainer whose ``method`` says what each policy learns from.
+
+HEPO (Lee, Hong and Agrawal, NeurIPS 2024, "Going Beyond Heuristics by Imposing Policy Improvement as a
+Constraint"; ``shared/research/hepo.md``) maximizes J(pi) + H(pi) subject to J(pi) >= J(pi_H), where J
+sums the task reward r, H the heuristic reward h, and pi_H is a reference policy trained on H alone
+at the same time. Its Lagrangian (1 + alpha) J(pi) + H(pi) - alpha J(pi_H) gives pi the advantage
+(1 + alpha) A_J + A_H and alpha the gradient J(pi) - J(pi_H).
+
+Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks, GAE, clipped losses,
+Adam, normalization) with two critics, one per reward stream: stream 0 (the task critic) and stream 1
+(the heuristic critic). A method fixes the two streams, which policies there are, which of them
+collects which environments, and how each weighs the two streams' advantages:
+
+===========  ============================  ============  ======================  =====================
+method       stream 0 / stream 1           policies      pi's weights (0, 1)     reference's weights
+===========  ============================  ============  ======================  =====================
+j_only       r / 0                         pi            (1, 0)
+h_only       0 / h                         pi            (0, 1)
+j_plus_h     r / h                         pi            (1, lambda)
+pbrs         r + F / 0                     pi            (1, 0)
+hurl         r + (1-l) gamma h(s') / 0     pi            (1, 0), discount l gamma
+hepo         r / h                         pi, pi_H      (1 + alpha, 1)          pi_H: (0, 1)
+hepo_pbrs    r / r + F                     pi, pi_H      (1 + alpha, 1)          pi_H: (0, 1)
+eipo         r / h                         pi, pi_E      (1 + alpha, 1)          pi_E: (1, 0)
+===========  ============================  ============  ======================  =====================
+
+Here h = scale * F' is the study's (possibly corrupted) heuristic term of each transition, so h_only is
+PPO on the heuristic alone: the task reward never reaches its policy. F = gamma h_t (1 - terminated) -
+h_{t-1} is potential-based shaping whose potential Phi(s) is the heuristic reward of the step that
+reached s (h_{-1} = 0 at an episode's start, Phi = 0 at termination), the HEPO code's PBRS port
+(Phi = h) made causal; it keeps the optimal policy of r. HuRL (Cheng et al. 2021, official code) is PPO
+on r + (1 - l) gamma h(s') (1 - terminated) with discount l gamma, where h(s') is again the heuristic
+reward of the step into s' and l follows ``hurl_schedule`` from ``hurl_lambda`` to 1.
+
+Two-policy methods (HEPO, EIPO): both policies act on every step; each environment executes the
+action of its behaviour policy, and every sample keeps that policy's log-probability and its critics'
+advantages. Both policies then take PPO steps on all samples with the clipped importance ratio
+pi_new / pi_behaviour (for own samples an ordinary PPO ratio) and their own weights; each policy's
+critics learn returns built from its own values on all samples.
+
+* HEPO: environments 0 .. N/2 - 1 always follow pi, the others pi_H (the official split). After the
+  update alpha takes one projected step: alpha <- max(0, alpha - alpha_lr * clip(g, +-alpha_grad_clip)).
+* EIPO (Chen et al. 2022): the reference pi_E is task-only, and one policy collects all environments
+  per iteration: the max stage (pi_E collects; pi learns off-policy from pi_E's samples) and the min
+  stage (pi collects; pi_E learns off-policy). The stage flips when the mean raw advantage the off-policy
+  learner sees drops below the previous iteration's (cleanrl's rule); the run starts in the max stage,
+  where alpha steps with the descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E,
+  normalized A_J): the importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
+
+Choices hepo.md leaves open, and the defaults taken here:
+
+* Parameterization (``alpha_form``): ``paper``, (1 + alpha) A_J + A_H with alpha >= 0 (the paper's
+  Lagrangian, so alpha = 0 starts as J + H); ``official_v2``, alpha A_J + A_H with alpha >= 0 (the
+  maintainers' later code, which starts as pure H). Either way the weighted sum is divided by the sum of
+  the weights, a convex combination of the two normalized advantages, so its scale does not grow with
+  alpha (the official v1 divides by 1 + alpha, v2 by 1 + alpha too).
+* Advantage normalization (``norm_adv``): each stream's advantages are normalized over the whole batch,
+  per policy and with its own critics, before they are mixed (the official code), not per minibatch as
+  CleanRL does; so a large heuristic cannot drown the task reward by its scale alone.
+* Reward normalization (``norm_reward``): each stream is divided by the running standard deviation of
+  its own discounted return, as Gymnasium's NormalizeReward would if each stream were its own reward.
+* Critic masks: each critic trains on all samples, as the official code does (its mask is computed but
+  never applied); the other policy's samples make its returns off-policy, with no correction.
+* Minibatches: shuffled over all samples of both halves, so every minibatch mixes them (official v2).
+* The estimate of J(pi) - J(pi_H) (HEPO): g = (mean over pi's half - mean over pi_H's half) of the
+  batch-normalized task advantages, averaged over both policies' critics, computed before the update
+  with the rollout-time critics (official v1; it also takes a median over the last 8 epochs, which is
+  left out here: one plain projected gradient step per iteration, as the issue asks). Episode returns
+  would be the direct estimate but are too rare at these budgets (one episode in 100 steps on Frozen
+  Lake); a task advantage exists for every sample.
+* alpha starts at ``alpha_init`` (None: 0 for HEPO, as both official versions; 0.5 for EIPO, its paper's).
+
+Records beyond PPO's: ``train/alpha`` (alpha at each checkpoint; NaN for methods without one),
+``train/ref_task_return`` (the task return of the episodes the reference policy finished) and
+``train/ref_share`` (the share of environment steps the reference collected). ``train/task_return``
+counts only the episodes pi finished, the official ``hepo_metric``. The evaluations and the test
+protocols play pi, the policy a method delivers.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from heurl.algos.normalization import (normalized, observation_step, return_stats, running_mean_std,
+                                       scaled_rewards, updated)
+from heurl.algos.policy_episodes import evaluate
+from heurl.algos.ppo import (PATH_EPISODES, Agent, Checkpoint, PPOConfig, action_distribution, clipped_surrogate_loss,
+                             evaluation_iterations, gae_advantages, next_state_values, value_loss,
+                             vector_of, with_vector, with_vector_observations)
+from heurl.algos.records import evaluation_records
+from heurl.envs.core import Environment, step_autoreset
+from heurl.errors import ConfigError
+from heurl.heuristics import HeuristicParams, corrupt
+from heurl.heuristics.corruption import corruption_draws
+from heurl.hyperparameters import hyperparameters, param
+
+Method = Literal["j_only", "h_only", "j_plus_h", "pbrs", "hurl", "eipo", "hepo", "hepo_pbrs"]
+TWO_POLICIES = ("eipo", "hepo", "hepo_pbrs")
+WITH_ALPHA = TWO_POLICIES
+LOSS_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
+MAX_STAGE, MIN_STAGE = 1, 0  # EIPO: the policy that collects (1: the reference pi_E, 0: pi)
+
+
+@hyperparameters
+class HEPOConfig(PPOConfig):
+    method: Method = param("hepo", doc="what the policies learn from; see the module's table")
+    heuristic_weight: float = param(1.0, within=(0.0, None), doc="lambda of j_plus_h: A_J + lambda A_H")
+    alpha_form: Literal["paper", "official_v2"] = param(
+        "paper", doc="paper: (1 + alpha) A_J + A_H; official_v2: alpha A_J + A_H (both alpha >= 0)")
+    alpha_init: float | None = param(None, within=(0.0, None), doc="None: 0 for HEPO, 0.5 for EIPO")
+    alpha_lr: float = param(0.01, within=(0.0, None), doc="step size of alpha's projected gradient step")
+    alpha_grad_clip: float = param(1.0, within=(0.0, None), doc="clip of alpha's gradient estimate")
+    hurl_lambda: float = param(0.9, within=(0.0, 1.0), doc="HuRL's lambda at the start of training")
+    hurl_schedule: Literal["constant", "linear", "tanh"] = param("tanh", doc="how HuRL's lambda rises to 1")
+    hurl_horizon: float = param(0.5, within=(0.0, 1.0), doc="share of the iterations after which lambda is 1")
+
+    def check(self) -> None:
+        super().check()
+        if self.method in ("hepo", "hepo_pbrs") and self.num_envs % 2:
+            raise ConfigError("num_envs", f"{self.method} splits the environments in halves, {self.num_envs} is odd",
+                              "use an even number of environments")
+        if self.hurl_horizon <= 0.0:
+            raise ConfigError("hurl_horizon", "must be positive", "e.g. 0.5: lambda reaches 1 at half the run")
+
+    @property
+    def num_policies(self) -> int:
+        return 2 if self.method in TWO_POLICIES else 1
+
+    @property
+    def initial_alpha(self) -> float:
+        if self.alpha_init is not None:
+            return self.alpha_init
+        return 0.5 if self.method == "eipo" else 0.0
+
+
+def hurl_lambda(config: HEPOConfig, i) -> jax.Array:
+    """HuRL's lambda at iteration ``i`` (0-based): the official schedulers, reaching 1 after N iterations."""
+    n = jnp.maximum(config.hurl_horizon * config.num_iterations, 1.0)
+    progress = jnp.minimum(1.0, i / n)
+    if config.hurl_schedule == "constant":
+        return jnp.asarray(config.hurl_lambda, jnp.float32)
+    if config.hurl_schedule == "linear":
+        return config.hurl_lambda + (1.0 - config.hurl_lambda) * progress
+    rise = jnp.minimum(1.0, jnp.tanh(progress * jnp.arctanh(0.99)) / 0.99)  # 1 at progress = 1
+    return config.hurl_lambda + (1.0 - config.hurl_lambda) * rise
+
+
+def pbrs_term(h, previous_h, terminated, gamma) -> jax.Array:
+    """F_t = gamma Phi(s_{t+1}) - Phi(s_t), with Phi(s_{t+1}) = h_t (0 at termination) and Phi(s_t) = h_{t-1}."""
+    return gamma * h * (1.0 - terminated) - previous_h
+
+
+def hurl_reward(r, h, terminated, gamma, lam) -> jax.Array:
+    """HuRL's reshaped reward r + (1 - lambda) gamma h(s'), with h(s') = 0 at termination."""
+    return r + (1.0 - lam) * gamma * h * (1.0 - terminated)
+
+
+def reward_streams(method: str, r, h, previous_h, terminated, gamma, lam) -> jax.Array:
+    """The two rewards each policy's two critics learn, stacked on the last axis.
+
+    A single policy's stream of weight 0 is zeroed: its critic's gradient would otherwise still reach
+    the actor's step through the global gradient-norm clip (so h_only's policy would feel r)."""
+    zero = jnp.zeros_like(r)
+    if method in ("j_only", "pbrs", "hurl"):
+        task = {"j_only": r, "pbrs": r + pbrs_term(h, previous_h, terminated, gamma),
+                "hurl": hurl_reward(r, h, terminated, gamma, lam)}[method]
+        return jnp.stack([task, zero], -1)
+    if method == "h_only":
+        return jnp.stack([zero, h], -1)
+    if method == "hepo_pbrs":
+        return jnp.stack([r, r + pbrs_term(h, previous_h, terminated, gamma)], -1)
+    return jnp.stack([r, h], -1)
+
+
+def stream_weights(config: HEPOConfig, alpha) -> jax.Array:
+    """``[policies, 2]``: how much each policy weighs the normalized advantages of the two streams."""
+    method = config.method
+    one, zero = jnp.float32(1.0), jnp.float32(0.0)
+    if method in ("j_only", "pbrs", "hurl"):
+        return jnp.stack([jnp.stack([one, zero])])
+    if method == "h_only":
+        return jnp.stack([jnp.stack([zero, one])])
+    if method == "j_plus_h":
+        return jnp.stack([jnp.stack([one, jnp.float32(config.heuristic_weight)])])
+    task_weight = 1.0 + alpha if config.alpha_form == "paper" else alpha
+    reference = jnp.stack([one, zero]) if method == "eipo" else jnp.stack([zero, one])
+    return jnp.stack([jnp.stack([task_weight, one]), reference])
+
+
+def mixed_advantages(weights, advantages) -> jax.Array:
+    """Convex combination of the streams' advantages (last axis) with ``weights`` (2,)."""
+    return (advantages @ weights) / jnp.sum(weights)
+
+
+def projected_alpha_step(alpha, gradient, config: HEPOConfig) -> jax.Array:
+    """Gradient descent on the Lagrangian in alpha, whose gradient is J(pi) - J(reference), kept >= 0."""
+    return jnp.maximum(0.0, alpha - config.alpha_lr * jnp.clip(gradient, -config.alpha_grad_clip,
+                                                               config.alpha_grad_clip))
+
+
+def half_gap(task_advantages, behaviour) -> jax.Array:
+    """HEPO's estimate of J(pi) - J(pi_H): ``task_advantages`` ``[policies, steps, envs]``, batch-normalized
+    with each policy's critics; the mean over pi's environments minus that over pi_H's, averaged."""
+    own = (behaviour == 0).astype(jnp.float32)
+    mean_over = lambda mask: jnp.sum(task_advantages * mask, axis=(1, 2)) / (mask.sum() * task_advantages.shape[1])  # noqa: E731
+    return jnp.mean(mean_over(own) - mean_over(1.0 - own))
+
+
+def behaviours_part(x, behaviour) -> jax.Array:
+    """From ``x`` ``[policies, steps, envs, ...]``, each environment's entries of its behaviour policy."""
+    return jnp.moveaxis(x, 0, 2)[:, jnp.arange(x.shape[2]), behaviour]
+
+
+def batch_normalized(advantages) -> jax.Array:
+    """Normalize over steps and environments (axes 0, 1) for each stream (the last axis); torch's std."""
+    flat = advantages.reshape(-1, advantages.shape[-1])
+    return (advantages - flat.mean(0)) / (flat.std(0, ddof=1) + 1e-8)
+
+
+# --- Training ----------------------------------------------------------------------------------------
+
+class Transition(NamedTuple):
+    obs: jax.Array  # as the policies saw it (normalized)
+    action: jax.Array  # the executed (behaviour's) action, before clipping to the action space
+    log_prob: jax.Array  # the behaviour policy's log-probability of it
+    values: jax.Array  # [policies, envs, 2]: each policy's two critics
+    task_reward: jax.Array
+    received_heuristic: jax.Array  # the corrupted term F', unscaled
+    true_heuristic: jax.Array
+    flipped: jax.Array
+    terminated: jax.Array
+    done: jax.Array
+    final_values: jax.Array  # [policies, envs, 2]: values of the true next observation
+
+
+class Block(NamedTuple):
+    """Training sums since the last evaluation."""
+
+    finished_return: jax.Array  # [policies]
+    episodes: jax.Array  # [policies]
+    steps: jax.Array  # [policies]
+    learner_reward: jax.Array
+    received_heuristic: jax.Array
+    true_heuristic: jax.Array
+    flips: jax.Array
+    updates: jax.Array
+    losses: dict
+
+
+class Runner(NamedTuple):
+    agents: dict  # [policies, ...]
+    opt_states: optax.OptState  # [policies, ...]
+    env_state: object
+    obs: object
+    obs_stats: object
+    return_stats: tuple  # one per stream
+    episode_task_return: jax.Array  # [envs]
+    previous_h: jax.Array  # [envs]: the heuristic reward of the step that reached the current state
+    alpha: jax.Array
+    stage: jax.Array  # EIPO: which policy collects; else unused
+    stage_score: jax.Array  # EIPO: the last iteration's mean raw advantage of the off-policy learner
+    block: Block
+    best: Checkpoint
+    records: dict
+
+
+def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicParams,
+          key: jax.Array) -> dict[str, jax.Array]:
+    """Train pi (and its reference); return pi's evaluation, training and test records as arrays."""
+    num_envs, num_steps, policies = config.num_envs, config.num_steps, config.num_policies
+    method = config.method
+    eval_at = evaluation_iterations(config)
+    is_evaluation = np.zeros(config.num_iterations, bool)
+    is_evaluation[eval_at - 1] = True
+    checkpoint_of = jnp.asarray(np.cumsum(is_evaluation) - 1)
+    is_evaluation = jnp.asarray(is_evaluation)
+    env = with_vector_observations(env)
+    distribution = action_distribution(env.action_space)
+    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2)
+    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
+
+    def with_clipped_vector(obs, vector):
+        return with_vector(obs, jnp.clip(vector, -config.clip_obs, config.clip_obs))
+
+    def prepared(obs_stats, obs):
+        return with_clipped_vector(obs, normalized(obs_stats, vector_of(obs))) if config.norm_obs else obs
+
+    def policy(agent_params, obs_stats, deterministic):
+        def act(key, obs):
+            head, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
+            action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
+            return distribution.executed(action)
+        return act
+
+    apply_all = jax.vmap(agent.apply, in_axes=(0, None))  # every policy on the same observations
+    env_index = jnp.arange(num_envs)
+
+    def behaviour_of(stage) -> jax.Array:
+        """Which policy drives each environment this iteration."""
+        if method in ("hepo", "hepo_pbrs"):
+            return (jnp.arange(num_envs) >= num_envs // 2).astype(jnp.int32)
+        if method == "eipo":
+            return jnp.full(num_envs, stage, jnp.int32)
+        return jnp.zeros(num_envs, jnp.int32)
+
+    raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
+    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
+    obs_stats = updated(running_mean_std(vector_of(raw_obs).shape[1:]), vector_of(raw_obs))
+    one_obs = jax.tree.map(lambda x: x[0], prepared(obs_stats, raw_obs))
+    agent_params = jax.vmap(agent.init, in_axes=(0, None))(jax.random.split(init_key, policies), one_obs)
+
+    updates_per_iteration = config.update_epochs * config.num_minibatches
+
+    def learning_rate(count):
+        if not config.anneal_lr:
+            return config.learning_rate
+        return config.learning_rate * (1.0 - (count // updates_per_iteration) / config.num_iterations)
+
+    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(learning_rate, eps=1e-5))
+
+    def env_step(carry, xs):
+        agents, env_state, obs, obs_stats, episode_task_return, behaviour = carry
+        step_key, draws = xs
+        action_key, env_key = jax.random.split(step_key)
+        heads, log_stds, values = apply_all(agents, obs)  # [policies, envs, ...]
+        actions = jax.vmap(distribution.sample)(jax.random.split(action_key, policies), heads, log_stds)
+        action = actions[behaviour, env_index]
+        log_probs = jax.vmap(distribution.log_prob, in_axes=(0, 0, None))(heads, log_stds, action)
+        out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
+            jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
+        done = out.terminated | out.truncated
+        final_obs, next_obs = out.next_obs, out.obs
+        if config.norm_obs:
+            obs_stats, final_vector, next_vector = observation_step(obs_stats, vector_of(final_obs),
+                                                                    vector_of(next_obs), done)
+            final_obs, next_obs = with_clipped_vector(final_obs, final_vector), with_clipped_vector(next_obs, next_vector)
+        final_values = apply_all(agents, final_obs)[2]
+        episode_task_return = episode_task_return + out.reward
+        transition = Transition(obs, action, log_probs[behaviour, env_index], values, out.reward, received, true_term, flipped,
+                                out.terminated, done, final_values)
+        carry = (agents, out.state, next_obs, obs_stats, jnp.where(done, 0.0, episode_task_return), behaviour)
+        return carry, (transition, jnp.where(done, episode_task_return, 0.0))
+
+    def ppo_loss(agent_params, batch, weights):
+        """One policy's loss on samples of either behaviour policy: the ratio is to the behaviour's
+        log-probability and the advantage is the behaviour's critics', mixed with this policy's weights."""
+        obs, action, behaviour_log_prob, stream_advantages, old_values, returns = batch
+        head, log_std, values = agent.apply(agent_params, obs)
+        log_ratio = distribution.log_prob(head, log_std, action) - behaviour_log_prob
+        ratio = jnp.exp(log_ratio)
+        pg_loss = clipped_surrogate_loss(ratio, mixed_advantages(weights, stream_advantages), config.clip_coef)
+        clip = config.clip_coef if config.clip_vloss else None
+        v_loss = value_loss(values[:, 0], old_values[:, 0], returns[:, 0], clip) + value_loss(
+            values[:, 1], old_values[:, 1], returns[:, 1], clip)
+        entropy = distribution.entropy(head, log_std)
+        loss = pg_loss - config.ent_coef * entropy + config.vf_coef * v_loss
+        return loss, dict(policy_loss=pg_loss, value_loss=v_loss, entropy=entropy,
+                          approx_kl=jnp.mean((ratio - 1.0) - log_ratio),
+                          clipfrac=jnp.mean(jnp.abs(ratio - 1.0) > config.clip_coef))
+
+    def one_policy_update(agent_params, opt_state, batch, weights):
+        grads, losses = jax.grad(ppo_loss, has_aux=True)(agent_params, batch, weights)
+        updates, opt_state = optimizer.update(grads, opt_state, agent_params)
+        return optax.apply_updates(agent_params, updates), opt_state, losses
+
+    def minibatch_update(carry, batch, weights):
+        agents, opt_states = carry
+        shared, own = batch[:4], batch[4:]  # samples are shared; values and returns are each policy's
+        agents, opt_states, losses = jax.vmap(
+            lambda p, o, own_part, w: one_policy_update(p, o, (*shared, *own_part), w))(agents, opt_states, own, weights)
+        return (agents, opt_states), losses
+
+    def epoch(carry, epoch_key, batch, weights):
+        order = jax.random.permutation(epoch_key, config.batch_size).reshape(config.num_minibatches, -1)
+        shared, own = batch[:4], batch[4:]
+        minibatches = (*jax.tree.map(lambda x: x[order], shared), *jax.tree.map(lambda x: x[:, order], own))
+        # scan wants the minibatch axis first: move the policies' axis of the per-policy parts behind it
+        minibatches = (*minibatches[:4], *jax.tree.map(lambda x: jnp.moveaxis(x, 0, 1), minibatches[4:]))
+        return jax.lax.scan(lambda c, b: minibatch_update(c, b, weights), carry, minibatches)
+
+    def iteration(runner: Runner, i):
+        behaviour = behaviour_of(runner.stage)
+        step_keys = jax.random.split(jax.random.fold_in(rollout_key, i), num_steps)
+        draws = corruption_draws(jax.random.fold_in(corruption_key, i), (num_steps, num_envs))
+        (_, env_state, obs, obs_stats, episode_task_return, _), (rollout, finished_return) = jax.lax.scan(
+            env_step, (runner.agents, runner.env_state, runner.obs, runner.obs_stats, runner.episode_task_return,
+                       behaviour), (step_keys, draws))
+
+        # the two reward streams, each normalized on its own
+        h = params.scale * rollout.received_heuristic
+        previous_h = jnp.concatenate([runner.previous_h[None], jnp.where(rollout.done[:-1], 0.0, h[:-1])])
+        terminated = rollout.terminated.astype(jnp.float32)
+        lam = hurl_lambda(config, i) if method == "hurl" else jnp.float32(1.0)
+        discount = lam * config.gamma  # HuRL discounts with lambda gamma; every other method with gamma
+        raw_streams = reward_streams(method, rollout.task_reward, h, previous_h, terminated, config.gamma, lam)
+        streams, ret_stats = raw_streams, runner.return_stats
+        if config.norm_reward:
+            scaled = [scaled_rewards(ret_stats[k], raw_streams[..., k], rollout.terminated, discount) for k in range(2)]
+            ret_stats = tuple(s for s, _ in scaled)
+            streams = jnp.clip(jnp.stack([x for _, x in scaled], -1), -config.clip_reward, config.clip_reward)
+
+        # GAE for every (policy, stream) with that policy's critic: [policies, steps, envs, 2]
+        values = jnp.moveaxis(rollout.values, 1, 0)
+        final_values = jnp.moveaxis(rollout.final_values, 1, 0)
+        last_values = apply_all(runner.agents, obs)[2]
+        episode_end = rollout.terminated if config.bootstrap_truncated else rollout.done
+
+        def advantages_of(values, last_value, final_values, rewards):
+            next_values = next_state_values(values, last_value, final_values, rollout.done)
+            return gae_advantages(rewards, values, next_values, episode_end.astype(jnp.float32), rollout.done,
+                                  discount, config.gae_lambda)
+
+        per_stream = jax.vmap(advantages_of, in_axes=(-1, -1, -1, -1), out_axes=-1)
+        advantages = jax.vmap(per_stream, in_axes=(0, 0, 0, None))(values, last_values, final_values, streams)
+        returns = advantages + values
+        normalized_advantages = jax.vmap(batch_normalized)(advantages) if config.norm_adv else advantages
+        # every sample carries its behaviour policy's advantages
+        behaviour_advantages = behaviours_part(normalized_advantages, behaviour)
+
+        weights = stream_weights(config, runner.alpha)
+        flat = lambda x: x.reshape(config.batch_size, *x.shape[2:])  # noqa: E731
+        per_policy = lambda x: x.reshape(policies, config.batch_size, *x.shape[3:])  # noqa: E731
+        batch = (jax.tree.map(flat, rollout.obs),
+                 flat(rollout.action), flat(rollout.log_prob), flat(behaviour_advantages),
+                 per_policy(values), per_policy(returns))
+        epoch_keys = jax.random.split(jax.random.fold_in(shuffle_key, i), config.update_epochs)
+        (agents, opt_states), losses = jax.lax.scan(lambda c, k: epoch(c, k, batch, weights),
+                                                    (runner.agents, runner.opt_states), epoch_keys)
+
+        alpha, stage, stage_score = runner.alpha, runner.stage, runner.stage_score
+        if method in ("hepo", "hepo_pbrs"):
+            alpha = projected_alpha_step(alpha, half_gap(normalized_advantages[..., 0], behaviour), config)
+        elif method == "eipo":
+            raw_behaviour = behaviours_part(advantages, behaviour)
+            # the off-policy learner of this stage: pi in the max stage, pi_E in the min stage
+            learner = jnp.where(stage == MAX_STAGE, 0, 1)
+            score = mixed_advantages(weights[learner], raw_behaviour).mean()
+            head, log_std, _ = agent.apply(jax.tree.map(lambda x: x[0], agents), batch[0])
+            ratio = jnp.exp(distribution.log_prob(head, log_std, batch[1]) - batch[2])
+            improvement = jnp.mean(ratio * batch[3][:, 0])  # E_{pi_E}[rho A_J^{pi_E}] ~ J(pi) - J(pi_E)
+            alpha = jnp.where(stage == MAX_STAGE, projected_alpha_step(alpha, improvement, config), alpha)
+            switch = score < stage_score
+            stage, stage_score = jnp.where(switch, 1 - stage, stage), jnp.where(switch, -jnp.inf, score)
+
+        ended = rollout.done
+        by_policy = jax.nn.one_hot(behaviour, policies, dtype=jnp.float32).T  # [policies, envs]
+        block = runner.block
+        block = Block(
+            finished_return=block.finished_return + (finished_return.sum(0) * by_policy).sum(-1),
+            episodes=block.episodes + (ended.sum(0) * by_policy).sum(-1).astype(jnp.int32),
+            steps=block.steps + (num_steps * by_policy).sum(-1).astype(jnp.int32),
+            learner_reward=block.learner_reward + (rollout.task_reward + h).sum(),
+            received_heuristic=block.received_heuristic + rollout.received_heuristic.sum(),
+            true_heuristic=block.true_heuristic + rollout.true_heuristic.sum(),
+            flips=block.flips + rollout.flipped.sum(),
+            updates=block.updates + 1,
+            losses={k: block.losses[k] + losses[k][:, :, 0].mean() for k in LOSS_NAMES})
+        previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
+        runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
+                        previous_h_end, alpha, stage, stage_score, block, runner.best, runner.records)
+        runner = jax.lax.cond(is_evaluation[i], evaluation, lambda r, i: r, runner, i)
+        return runner, None
+
+    def pi_of(agents):
+        return jax.tree.map(lambda x: x[0], agents)
+
+    def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
+        k = checkpoint_of[i]
+        x = (i + 1) * config.batch_size
+        pi = pi_of(runner.agents)
+        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
+                                 policy(pi, runner.obs_stats, deterministic=True), config.eval_episodes, position)
+        success = totals["success"].mean()
+        shaped_return = (totals["task_return"] + totals["true_heuristic"]).mean()
+        best = runner.best
+        better = (success > best.success) | ((success == best.success) & (shaped_return > best.shaped_return))
+        best = jax.tree.map(lambda new, old: jnp.where(better, new, old),
+                            Checkpoint(pi, runner.obs_stats, success, shaped_return, x), best)
+        entries = {"x": x, "totals": totals, **block_records(runner.block, runner.alpha)}
+        if position is not None:
+            entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
+        return entries, best
+
+    def evaluation(runner: Runner, i):
+        entries, best = evaluated(runner, i)
+        records = jax.tree.map(lambda buffer, entry: buffer.at[checkpoint_of[i]].set(entry), runner.records, entries)
+        return runner._replace(best=best, records=records, block=empty_block())
+
+    def block_records(block: Block, alpha) -> dict:
+        steps = block.steps.sum().astype(jnp.float32)
+        returns = jnp.where(block.episodes > 0, block.finished_return / jnp.maximum(block.episodes, 1), jnp.nan)
+        return {
+            "train/task_return": returns[0],
+            "train/ref_task_return": returns[1] if policies > 1 else jnp.float32(jnp.nan),
+            "train/ref_share": block.steps[1:].sum() / steps,
+            "train/alpha": alpha if method in WITH_ALPHA else jnp.float32(jnp.nan),
+            "train/episodes": block.episodes.sum(),
+            "train/learner_reward": block.learner_reward / steps,
+            "train/received_heuristic": block.received_heuristic / steps,
+            "train/true_heuristic": block.true_heuristic / steps,
+            "train/flip_rate": block.flips / steps,
+            **{f"losses/{k}": v / block.updates for k, v in block.losses.items()},
+        }
+
+    def empty_block() -> Block:
+        zero = jnp.float32(0.0)
+        return Block(jnp.zeros(policies), jnp.zeros(policies, jnp.int32), jnp.zeros(policies, jnp.int32), zero,
+                     zero, zero, jnp.int32(0), jnp.int32(0), {k: zero for k in LOSS_NAMES})
+
+    first_obs = prepared(obs_stats, raw_obs)
+    best = Checkpoint(pi_of(agent_params), obs_stats, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
+    runner = Runner(agent_params, jax.vmap(optimizer.init)(agent_params), env_state, first_obs, obs_stats,
+                    (return_stats(num_envs), return_stats(num_envs)), jnp.zeros(num_envs, jnp.float32),
+                    jnp.zeros(num_envs, jnp.float32), jnp.float32(config.initial_alpha), jnp.int32(MAX_STAGE),
+                    jnp.float32(-jnp.inf), empty_block(), best, {})
+    entry_shapes = jax.eval_shape(lambda r: evaluated(r, 0)[0], runner)
+    runner = runner._replace(records=jax.tree.map(
+        lambda s: jnp.zeros((len(eval_at), *s.shape), s.dtype), entry_shapes))
+    runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
+
+    records = runner.records
+    out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
+    best = runner.best
+    protocols = ("test_stochastic", "test_mean")
+    totals, paths = jax.vmap(lambda deterministic, k: evaluate(
+        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), config.test_episodes, position))(
+        jnp.array([False, True]), jax.random.split(test_key, len(protocols)))
+    for i, prefix in enumerate(protocols):
+        out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
+        if position is not None:
+            out[f"{prefix}/path"] = paths[i].astype(jnp.float16)
+    return out

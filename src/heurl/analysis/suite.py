@@ -1,0 +1,184 @@
+"""Suite statistics of HEPO's paper: normalized task return, IQM and probability of improvement over
+H-only with stratified-bootstrap confidence intervals, performance profiles (rliable's, via
+``heurl.analysis.aggregate``).
+
+Per run the score is its final task return: the mean of ``train/task_return`` (the task return of the
+training episodes pi finished, the paper's logged metric) over the last ``final_fraction`` of its
+checkpoints. Per task it is normalized as (J - J_random) / (J_Honly - J_random), where J_random and
+J_Honly are the means over seeds of two reference entries of the study, found by their configs:
+
+* random: an entry trained with ``learning_rate: 0``, i.e. the initial, near-uniform policy;
+* H-only: a ``hepo`` entry with ``method: h_only`` (and a learning rate above 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from heurl.analysis import aggregate  # noqa: E402
+from heurl.analysis.results import StudyResults  # noqa: E402
+
+METRIC = "train/task_return"
+PROFILE_TAUS = np.linspace(-0.5, 2.0, 26)
+
+
+@dataclass
+class SuiteStatistics:
+    labels: list[str]  # the compared entries, the references excluded from nothing
+    tasks: list[str]
+    normalized: dict[str, np.ndarray]  # label -> (seeds, tasks)
+    iqm: dict[str, tuple[float, float, float]]  # label -> (point, low, high)
+    improvement: dict[str, tuple[float, float, float]]  # label -> P(label > H-only) with its interval
+    profiles: dict[str, tuple[np.ndarray, np.ndarray]]  # label -> (fraction above each tau, (2, taus) interval)
+    random_label: str
+    reference_label: str
+
+
+def reference_labels(results: StudyResults) -> tuple[str | None, str | None]:
+    """(random, H-only) labels of the study, or None where it has no such entry."""
+    random = reference = None
+    for run in results.planned:
+        if getattr(run.config, "learning_rate", None) == 0 and random is None:
+            random = run.label
+        elif getattr(run.config, "method", None) == "h_only" and reference is None:
+            reference = run.label
+    return random, reference
+
+
+def final_scores(results: StudyResults, label: str, task: str, final_fraction: float,
+                 metric: str = METRIC) -> np.ndarray:
+    """Per stored seed: the mean of ``metric`` over its last ``final_fraction`` of checkpoints."""
+    condition = next(c for c in results.conditions if c.uses_heuristic)
+    series = results.series(label, condition, metric, task)
+    if not len(series):
+        return np.empty(0)
+    last = max(1, int(round(final_fraction * series.shape[1])))
+    tail = series[:, -last:]
+    finite = np.isfinite(tail)
+    return np.where(finite.any(1), np.nansum(np.where(finite, tail, 0.0), 1) / np.maximum(finite.sum(1), 1), 0.0)
+
+
+def score_table(results: StudyResults, label: str, final_fraction: float) -> np.ndarray | None:
+    """(seeds, tasks) final scores, or None unless every task has the same number of stored seeds."""
+    columns = [final_scores(results, label, task, final_fraction) for task in results.tasks]
+    if not columns or len({len(c) for c in columns}) != 1 or not len(columns[0]):
+        return None
+    return np.stack(columns, axis=1)
+
+
+def suite_statistics(results: StudyResults, reps: int | None = None) -> SuiteStatistics | None:
+    """The statistics, or None when the study lacks the random or H-only entry or their runs."""
+    random, reference = reference_labels(results)
+    if random is None or reference is None:
+        return None
+    spec = results.study.analysis
+    tables = {label: score_table(results, label, spec.final_fraction) for label in results.labels}
+    if tables[random] is None or tables[reference] is None:
+        return None
+    j_random, j_reference = tables[random].mean(0), tables[reference].mean(0)
+    span_ok = j_reference != j_random
+    if not span_ok.all():
+        return None  # H-only is no better than random on some task: nothing to normalize by
+    compared = [label for label in results.labels if label != random and tables[label] is not None]
+    normalized = {label: aggregate.normalized_score(tables[label], j_random, j_reference) for label in compared}
+    reps = reps or spec.bootstrap_reps
+    points, intervals = aggregate.interval_estimates(normalized, aggregate.iqm, reps=reps,
+                                                     confidence=spec.confidence)
+    iqm = {k: (float(points[k]), float(intervals[k][0]), float(intervals[k][1])) for k in compared}
+    pairs = {k: [normalized[k], normalized[reference]] for k in compared if k != reference}
+    improvement = {}
+    if pairs:
+        points, intervals = aggregate.interval_estimates(pairs, aggregate.probability_of_improvement, reps=reps,
+                                                         confidence=spec.confidence)
+        improvement = {k: (float(points[k]), float(intervals[k][0]), float(intervals[k][1])) for k in pairs}
+    points, intervals = aggregate.performance_profile(normalized, PROFILE_TAUS, reps=min(reps, 2000),
+                                                      confidence=spec.confidence)
+    profiles = {k: (points[k], intervals[k]) for k in compared}
+    return SuiteStatistics(compared, results.tasks, normalized, iqm, improvement, profiles, random, reference)
+
+
+# --- figures ---------------------------------------------------------------------------------------------
+
+def _bars(ax, values: dict[str, tuple[float, float, float]]):
+    labels = list(values)
+    points = np.array([values[k][0] for k in labels])
+    errors = np.abs(np.array([[values[k][1] for k in labels], [values[k][2] for k in labels]]) - points)
+    ax.barh(labels, points, xerr=errors, color="tab:blue", alpha=0.7, capsize=3)
+    ax.invert_yaxis()
+    ax.grid(alpha=0.3, axis="x")
+
+
+def suite_figures(stats: SuiteStatistics, results: StudyResults, out_dir: Path) -> dict[str, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    confidence = results.study.analysis.confidence
+    fig, ax = plt.subplots(figsize=(6, 0.4 * len(stats.iqm) + 1.2))
+    _bars(ax, stats.iqm)
+    ax.set_xlabel(f"IQM of normalized task return ({confidence:.0%} CI); random 0, {stats.reference_label} 1")
+    fig.tight_layout()
+    paths["iqm"] = out_dir / "suite_iqm.png"
+    fig.savefig(paths["iqm"], dpi=110)
+    plt.close(fig)
+    if stats.improvement:
+        fig, ax = plt.subplots(figsize=(6, 0.4 * len(stats.improvement) + 1.2))
+        _bars(ax, stats.improvement)
+        ax.axvline(0.5, color="k", lw=1, ls="--")
+        ax.set_xlim(0, 1)
+        ax.set_xlabel(f"P(X > {stats.reference_label}) ({confidence:.0%} CI)")
+        fig.tight_layout()
+        paths["improvement"] = out_dir / "suite_improvement.png"
+        fig.savefig(paths["improvement"], dpi=110)
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for label, (profile, interval) in stats.profiles.items():
+        line, = ax.plot(PROFILE_TAUS, profile, label=label)
+        ax.fill_between(PROFILE_TAUS, interval[0], interval[1], color=line.get_color(), alpha=0.15, linewidth=0)
+    ax.set_xlabel("normalized task return tau")
+    ax.set_ylabel("fraction of runs above tau")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    paths["profiles"] = out_dir / "suite_profiles.png"
+    fig.savefig(paths["profiles"], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def alpha_figure(results: StudyResults, out_dir: Path) -> Path | None:
+    """alpha over training, one panel per task: mean and 1st-9th deciles across seeds."""
+    condition = next(c for c in results.conditions if c.uses_heuristic)
+    panels = []
+    for task in results.tasks:
+        curves = {}
+        for label in results.labels:
+            alpha = results.series(label, condition, "train/alpha", task)
+            if len(alpha) and np.isfinite(alpha).all():
+                curves[label] = (results.series(label, condition, "eval/x", task)[0], alpha)
+        if curves:
+            panels.append((task, curves))
+    if not panels:
+        return None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 2.8), squeeze=False)
+    for ax, (task, curves) in zip(axes.flat, panels):
+        for label, (x, alpha) in curves.items():
+            line, = ax.plot(x, alpha.mean(0), label=label)
+            d1, d9 = np.quantile(alpha, [0.1, 0.9], axis=0)
+            ax.fill_between(x, d1, d9, color=line.get_color(), alpha=0.2, linewidth=0)
+        ax.set_title(task)
+        ax.set_xlabel("training steps")
+        ax.grid(alpha=0.3)
+    axes.flat[0].set_ylabel("alpha")
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    path = out_dir / "suite_alpha.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,234 @@
+"""HEPO and its baselines: the formulas on hand numbers, the config's checks, and short whole runs."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.special
+
+import heurl.envs as envs
+from heurl.algos import hepo, ppo
+from heurl.algos.hepo import HEPOConfig
+from heurl.errors import ConfigError
+from heurl.heuristics import HeuristicParams
+from heurl.heuristics.registry import PathPotential
+from heurl.parsing import parse_dataclass
+
+# --- formulas --------------------------------------------------------------------------------------------
+
+
+def test_hurl_reward_and_discount_on_a_hand_made_transition():
+    """r = 1, h(s') = 2, gamma = 0.9, lambda = 0.5: r + (1 - 0.5) 0.9 2 = 1.9; no h at termination."""
+    assert float(hepo.hurl_reward(1.0, 2.0, 0.0, 0.9, 0.5)) == pytest.approx(1.9)
+    assert float(hepo.hurl_reward(1.0, 2.0, 1.0, 0.9, 0.5)) == pytest.approx(1.0)
+    assert float(hepo.hurl_reward(1.0, 2.0, 0.0, 0.9, 1.0)) == pytest.approx(1.0)  # lambda = 1: the original MDP
+
+
+def test_hurl_lambda_schedules_run_from_lambda0_to_one():
+    config = HEPOConfig(total_timesteps=100 * 64, num_envs=1, num_steps=64, num_minibatches=1, eval_every=64,
+                        method="hurl", hurl_lambda=0.6, hurl_horizon=0.5)
+    for schedule in ("linear", "tanh"):
+        c = dataclasses.replace(config, hurl_schedule=schedule)
+        values = np.array([float(hepo.hurl_lambda(c, i)) for i in (0, 25, 50, 99)])
+        assert values[0] == pytest.approx(0.6) and values[2] == pytest.approx(1.0) and values[3] == pytest.approx(1.0)
+        assert 0.6 < values[1] < 1.0
+    assert float(hepo.hurl_lambda(dataclasses.replace(config, hurl_schedule="constant"), 99)) == pytest.approx(0.6)
+    # linear: halfway to the horizon, halfway to 1
+    assert float(hepo.hurl_lambda(dataclasses.replace(config, hurl_schedule="linear"), 25)) == pytest.approx(0.8)
+
+
+def test_pbrs_term_telescopes_to_the_potential_difference_over_an_episode():
+    """Phi(s_t) = h_{t-1}: the discounted sum of F over an episode that terminates is -Phi(s_0) = 0."""
+    h = jnp.array([1.0, 3.0, -2.0, 5.0])
+    previous = jnp.array([0.0, 1.0, 3.0, -2.0])
+    terminated = jnp.array([0.0, 0.0, 0.0, 1.0])
+    gamma = 0.9
+    f = hepo.pbrs_term(h, previous, terminated, gamma)
+    np.testing.assert_allclose(f, [0.9, 2.7 - 1.0, -1.8 - 3.0, 0.0 + 2.0], rtol=1e-6)
+    assert float(jnp.sum(gamma ** jnp.arange(4) * f)) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_stream_weights_of_each_method():
+    base = HEPOConfig(heuristic_weight=0.5)
+    weights = lambda method, alpha=0.3, **kw: np.asarray(  # noqa: E731
+        hepo.stream_weights(dataclasses.replace(base, method=method, **kw), jnp.float32(alpha)))
+    np.testing.assert_allclose(weights("j_only"), [[1, 0]])
+    np.testing.assert_allclose(weights("h_only"), [[0, 1]])
+    np.testing.assert_allclose(weights("j_plus_h"), [[1, 0.5]])
+    np.testing.assert_allclose(weights("hepo"), [[1.3, 1], [0, 1]], rtol=1e-6)  # pi_H learns from H only
+    np.testing.assert_allclose(weights("hepo", alpha_form="official_v2"), [[0.3, 1], [0, 1]], rtol=1e-6)
+    np.testing.assert_allclose(weights("eipo"), [[1.3, 1], [1, 0]], rtol=1e-6)  # EIPO's reference is task-only
+
+
+def test_mixed_advantages_are_convex_combinations():
+    advantages = jnp.array([[2.0, -1.0], [0.0, 4.0]])
+    np.testing.assert_allclose(hepo.mixed_advantages(jnp.array([3.0, 1.0]), advantages), [1.25, 1.0])
+
+
+def test_alpha_moves_against_the_sign_of_the_gap_and_stays_non_negative():
+    config = HEPOConfig(alpha_lr=0.1, alpha_grad_clip=1.0)
+    # pi behind pi_H (gap J(pi) - J(pi_H) < 0): alpha rises, by at most lr * clip
+    assert float(hepo.projected_alpha_step(jnp.float32(0.2), jnp.float32(-5.0), config)) == pytest.approx(0.3)
+    # pi ahead: alpha falls, but never below 0
+    assert float(hepo.projected_alpha_step(jnp.float32(0.2), jnp.float32(0.5), config)) == pytest.approx(0.15)
+    assert float(hepo.projected_alpha_step(jnp.float32(0.02), jnp.float32(0.5), config)) == 0.0
+
+
+def test_half_gap_is_positive_when_pis_environments_carry_more_task_advantage():
+    behaviour = jnp.array([0, 0, 1, 1])
+    advantages = jnp.broadcast_to(jnp.array([1.0, 1.0, -1.0, -1.0]), (2, 3, 4))  # [policies, steps, envs]
+    assert float(hepo.half_gap(advantages, behaviour)) == pytest.approx(2.0)
+    assert float(hepo.half_gap(-advantages, behaviour)) == pytest.approx(-2.0)
+
+
+def test_each_sample_takes_its_behaviour_policys_entries():
+    x = jnp.stack([jnp.zeros((2, 3, 2)), jnp.ones((2, 3, 2))])  # policy 0's entries are 0, policy 1's are 1
+    picked = hepo.behaviours_part(x, jnp.array([0, 1, 1]))
+    assert picked.shape == (2, 3, 2)
+    np.testing.assert_array_equal(picked[:, :, 0], [[0, 1, 1], [0, 1, 1]])
+
+
+def test_categorical_log_prob_and_entropy_match_a_direct_computation():
+    logits = jnp.array([[0.5, -1.0, 2.0, 0.0], [3.0, 3.0, -2.0, 1.0]])
+    action = jnp.array([2, 3])
+    p = scipy.special.softmax(np.asarray(logits, float), axis=-1)
+    np.testing.assert_allclose(ppo.categorical_log_prob(logits, action), np.log(p[[0, 1], [2, 3]]), rtol=1e-5)
+    np.testing.assert_allclose(ppo.categorical_entropy(logits), -(p * np.log(p)).sum(-1), rtol=1e-5)
+
+
+def test_the_action_distribution_follows_the_action_space():
+    discrete = ppo.action_distribution(envs.Discrete(4))
+    assert discrete.discrete and discrete.num_outputs == 4
+    draws = jax.vmap(lambda k: discrete.sample(k, jnp.log(jnp.array([0.1, 0.0, 0.6, 0.3]) + 1e-12), None))(
+        jax.random.split(jax.random.key(0), 4000))
+    np.testing.assert_allclose(np.bincount(np.asarray(draws), minlength=4) / 4000, [0.1, 0.0, 0.6, 0.3], atol=0.03)
+    assert int(discrete.mode(jnp.array([0.1, 2.0, -1.0]), None)) == 1
+    box = ppo.action_distribution(envs.Box(-1.0, 1.0, (2,)))
+    assert not box.discrete and box.num_outputs == 2
+    np.testing.assert_array_equal(box.executed(jnp.array([3.0, -0.5])), [1.0, -0.5])
+
+
+# --- configs ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("data, field", [({"method": "hepoo"}, "method"), ({"heuristic_weight": -1.0}, "heuristic_weight"),
+                                         ({"alpha_lr": -0.1}, "alpha_lr"), ({"hurl_lambda": 1.5}, "hurl_lambda")])
+def test_bad_hyperparameters_name_their_field(data, field):
+    with pytest.raises(ConfigError) as error:
+        parse_dataclass(HEPOConfig, data, "hyperparameters")
+    assert error.value.field == f"hyperparameters.{field}"
+
+
+def test_hepo_needs_an_even_number_of_environments():
+    with pytest.raises(ConfigError) as error:
+        HEPOConfig(num_envs=3, num_steps=64, num_minibatches=3, total_timesteps=10_000, eval_every=192).check()
+    assert error.value.field == "num_envs"
+
+
+# --- whole runs on Frozen Lake ----------------------------------------------------------------------------
+
+TINY = HEPOConfig(total_timesteps=4 * 4 * 64, num_envs=4, num_steps=64, num_minibatches=4, update_epochs=2,
+                  eval_every=256, eval_episodes=2, test_episodes=2, alpha_lr=0.05)
+PARAMS = HeuristicParams(scale=1.0, gamma_shape=0.99)
+
+
+@pytest.fixture(scope="module")
+def lake():
+    env = envs.make("FrozenLake", map="FL-A", max_episode_steps=100)
+    return env, PathPotential().build(env, {"map": "FL-A"})
+
+
+@pytest.fixture(scope="module")
+def hepo_run(lake):
+    env, heuristic = lake
+    return jax.jit(lambda c, p, k: hepo.train(c, env, heuristic, p, k))
+
+
+def test_hepo_is_deterministic_and_records_alpha(hepo_run):
+    a, b = hepo_run(TINY, PARAMS, jax.random.key(1)), hepo_run(TINY, PARAMS, jax.random.key(1))
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert a["train/alpha"].shape == a["eval/x"].shape == (4,)
+    assert np.all(np.asarray(a["train/alpha"]) >= 0)
+    np.testing.assert_array_equal(a["train/ref_share"], 0.5)  # pi_H always drives half the environments
+    c = hepo_run(TINY, PARAMS, jax.random.key(2))
+    assert not np.array_equal(a["losses/value_loss"], c["losses/value_loss"])
+
+
+def test_without_learning_only_the_other_policys_samples_have_ratios_off_one(lake, hepo_run):
+    """A learning rate of 0 keeps both policies at their rollout parameters: j_only's ratios are all 1,
+    while HEPO's pi sees pi_H's samples, whose ratio pi / pi_H is not."""
+    env, heuristic = lake
+    frozen = dataclasses.replace(TINY, learning_rate=0.0)
+    both = hepo_run(frozen, PARAMS, jax.random.key(3))
+    assert np.all(np.asarray(both["losses/approx_kl"]) > 1e-6)
+    alone = jax.jit(lambda c, p, k: hepo.train(c, env, heuristic, p, k))(
+        dataclasses.replace(frozen, method="j_only"), PARAMS, jax.random.key(3))
+    np.testing.assert_array_equal(alone["losses/approx_kl"], 0.0)
+    np.testing.assert_array_equal(alone["losses/clipfrac"], 0.0)
+    assert np.all(np.isnan(np.asarray(alone["train/alpha"])))
+
+
+class ScaledReward:
+    """Frozen Lake with its task reward replaced by a * r + b."""
+
+    def __init__(self, env, a, b):
+        self.env, self.a, self.b = env, a, b
+
+    def __getattr__(self, name):
+        return getattr(self.env, name)
+
+    def step(self, key, state, action):
+        obs, state, reward, terminated, truncated, info = self.env.step(key, state, action)
+        return obs, state, self.a * reward + self.b, terminated, truncated, info
+
+
+def test_h_only_never_sees_the_task_reward(lake):
+    """Changing the task reward changes nothing pi does: the heuristic the evaluations collect is equal."""
+    env, heuristic = lake
+    config = dataclasses.replace(TINY, method="h_only")
+    runs = [jax.jit(lambda c, p, k, e=e: hepo.train(c, e, heuristic, p, k))(config, PARAMS, jax.random.key(4))
+            for e in (env, ScaledReward(env, 5.0, -0.3))]
+    np.testing.assert_allclose(runs[0]["eval/shaped_return"] - runs[0]["eval/task_return"],
+                               runs[1]["eval/shaped_return"] - runs[1]["eval/task_return"], rtol=1e-5)
+    np.testing.assert_array_equal(runs[0]["eval/length"], runs[1]["eval/length"])
+    np.testing.assert_array_equal(runs[0]["losses/policy_loss"], runs[1]["losses/policy_loss"])
+
+
+def test_eipo_alternates_which_policy_collects(lake):
+    env, heuristic = lake
+    config = dataclasses.replace(TINY, method="eipo", total_timesteps=8 * 4 * 64, eval_every=256)
+    out = jax.jit(lambda c, p, k: hepo.train(c, env, heuristic, p, k))(config, PARAMS, jax.random.key(5))
+    share = np.asarray(out["train/ref_share"])
+    assert share[0] == 1.0  # the max stage first: the task-only reference collects
+    assert set(np.unique(share)) <= {0.0, 1.0}
+    assert np.all(np.asarray(out["train/alpha"]) >= 0)
+
+
+def test_ppo_learns_with_a_categorical_policy_on_frozen_lake(lake):
+    env, heuristic = lake
+    config = ppo.PPOConfig(total_timesteps=1024, num_envs=4, num_steps=64, num_minibatches=4, update_epochs=2,
+                           eval_every=256, eval_episodes=2, test_episodes=2)
+    out = jax.jit(lambda c, p, k: ppo.train(c, env, heuristic, p, k))(config, PARAMS, jax.random.key(6))
+    assert out["eval/success_rate"].shape == (4,)
+    assert np.all(np.isfinite(np.asarray(out["losses/entropy"])))
+    # four actions, nearly uniform at the start: the entropy is close to log 4 and falls as it learns
+    assert 1.2 < float(out["losses/entropy"][0]) <= np.log(4) + 1e-6
+
+
+@pytest.mark.slow
+def test_hepo_reaches_h_onlys_task_return_on_frozen_lake(lake):
+    """Over 4 seeds, HEPO's mean final evaluation success on FL-A is at least H-only's (minus one seed's share)."""
+    env, heuristic = lake
+    config = HEPOConfig(total_timesteps=65_536, num_envs=8, num_steps=128, num_minibatches=4, update_epochs=4,
+                        eval_every=8192, eval_episodes=4, test_episodes=2)
+    keys = jax.vmap(jax.random.key)(jnp.arange(4))
+    success = {}
+    for method in ("h_only", "hepo"):
+        run = jax.jit(jax.vmap(lambda k, c=dataclasses.replace(config, method=method): hepo.train(
+            c, env, heuristic, PARAMS, k)))
+        success[method] = float(np.mean(np.asarray(run(keys)["eval/success_rate"])[:, -2:]))
+    assert success["h_only"] > 0.0  # the heuristic alone must lead to the goal, or the comparison says nothing
+    assert success["hepo"] >= success["h_only"] - 0.25

@@ -1,0 +1,109 @@
+"""HEPO's suite statistics against rliable itself, on the arrays a study of three tasks would store."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+from rliable import library as rly
+from rliable import metrics
+
+from heurl.algos.hepo import HEPOConfig
+from heurl.analysis import suite
+from heurl.study.config import AnalysisSpec
+from heurl.study.plan import Condition
+
+TASKS = ["FL-A", "Acrobot", "MountainCar"]
+SEEDS, CHECKPOINTS = 10, 5
+CONDITION = Condition(True, 0.0)
+
+
+class FakeResults:
+    """What ``suite_statistics`` reads of ``StudyResults``: labels, configs and ``train/task_return`` series."""
+
+    def __init__(self, series: dict, configs: dict):
+        self._series = series
+        self.labels = list(configs)
+        self.tasks = TASKS
+        self.conditions = [CONDITION]
+        self.planned = [SimpleNamespace(label=k, config=c) for k, c in configs.items()]
+        self.study = SimpleNamespace(analysis=AnalysisSpec(final_fraction=0.4, bootstrap_reps=2000))
+
+    def series(self, label, condition, name, task):
+        if name == "train/task_return":
+            return self._series[label][task]
+        return np.tile(np.arange(1, CHECKPOINTS + 1) * 1000, (SEEDS, 1))
+
+
+@pytest.fixture(scope="module")
+def study():
+    rng = np.random.default_rng(3)
+    scale = {"FL-A": 1.0, "Acrobot": 100.0, "MountainCar": 50.0}
+    offset = {"FL-A": 0.0, "Acrobot": -500.0, "MountainCar": -20.0}
+    quality = {"Random": 0.0, "H-only": 1.0, "HEPO": 1.3, "J-only": 0.4}
+    series = {label: {t: offset[t] + scale[t] * (q + 0.3 * rng.normal(size=(SEEDS, CHECKPOINTS))) for t in TASKS}
+              for label, q in quality.items()}
+    series["HEPO"]["FL-A"][0, -1] = np.nan  # a block without finished episodes is skipped, not averaged as 0
+    configs = {"Random": HEPOConfig(method="j_only", learning_rate=0.0), "H-only": HEPOConfig(method="h_only"),
+               "HEPO": HEPOConfig(), "J-only": HEPOConfig(method="j_only")}
+    return FakeResults(series, configs), series
+
+
+def test_the_references_are_found_by_their_configs(study):
+    assert suite.reference_labels(study[0]) == ("Random", "H-only")
+
+
+def test_final_scores_average_the_last_checkpoints_skipping_empty_blocks(study):
+    results, series = study
+    scores = suite.final_scores(results, "HEPO", "FL-A", 0.4)
+    np.testing.assert_allclose(scores[0], series["HEPO"]["FL-A"][0, -2])
+    np.testing.assert_allclose(scores[1:], series["HEPO"]["FL-A"][1:, -2:].mean(1))
+
+
+def test_suite_statistics_equal_rliables(study):
+    results, _ = study
+    stats = suite.suite_statistics(results, reps=2000)
+    assert stats.labels == ["H-only", "HEPO", "J-only"]
+    tables = {k: suite.score_table(results, k, 0.4) for k in results.labels}
+    j_random, j_ref = tables["Random"].mean(0), tables["H-only"].mean(0)
+    for label in stats.labels:
+        ours = stats.normalized[label]
+        np.testing.assert_allclose(ours, (tables[label] - j_random) / (j_ref - j_random))
+        assert stats.iqm[label][0] == pytest.approx(metrics.aggregate_iqm(ours), rel=1e-12)
+    np.testing.assert_allclose(stats.normalized["H-only"].mean(0), 1.0)  # H-only scores 1 on every task
+    for label in ("HEPO", "J-only"):
+        expected = metrics.probability_of_improvement(stats.normalized[label], stats.normalized["H-only"])
+        assert stats.improvement[label][0] == pytest.approx(expected, rel=1e-12)
+    # intervals: rliable's own bootstrap, compared within Monte Carlo error (see test_aggregate_vs_rliable)
+    np.random.seed(0)
+    _, theirs = rly.get_interval_estimates({k: stats.normalized[k] for k in stats.labels},
+                                           lambda s: np.array([metrics.aggregate_iqm(s)]), reps=2000)
+    for label in stats.labels:
+        low, high = stats.iqm[label][1:]
+        width = high - low
+        assert abs(low - theirs[label][0, 0]) < 0.1 * width and abs(high - theirs[label][1, 0]) < 0.1 * width
+    pairs = {"HEPO": [stats.normalized["HEPO"], stats.normalized["H-only"]]}
+    _, theirs = rly.get_interval_estimates(pairs, lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+                                           reps=2000)
+    low, high = stats.improvement["HEPO"][1:]
+    assert abs(low - theirs["HEPO"][0, 0]) < 0.1 * (high - low) + 1e-3
+    assert abs(high - theirs["HEPO"][1, 0]) < 0.1 * (high - low) + 1e-3
+    assert stats.improvement["HEPO"][1] > 0.5 > stats.improvement["J-only"][2]
+
+
+def test_performance_profiles_count_runs_above_each_threshold(study):
+    results, _ = study
+    stats = suite.suite_statistics(results, reps=500)
+    for label in stats.labels:
+        profile, interval = stats.profiles[label]
+        pooled = stats.normalized[label].ravel()
+        np.testing.assert_allclose(profile, [(pooled > tau).mean() for tau in suite.PROFILE_TAUS])
+        assert np.all(interval[0] <= profile + 1e-12) and np.all(profile <= interval[1] + 1e-12)
+
+
+def test_no_statistics_without_an_h_only_entry(study):
+    results, series = study
+    without = FakeResults({k: v for k, v in series.items() if k != "H-only"},
+                          {"Random": HEPOConfig(learning_rate=0.0), "HEPO": HEPOConfig()})
+    assert suite.suite_statistics(without) is None
