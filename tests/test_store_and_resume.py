@@ -90,6 +90,26 @@ def test_rerun_skips_stored_runs(tmp_path):
     assert len(ids) == len(set(ids)) == 12
 
 
+def test_only_trains_the_named_algorithms_with_the_full_studys_chunks(tmp_path):
+    # episode counts shape the program, so the two entries train in chunks of their own
+    algorithms = [dict(name="qlearning", label=label, hyperparameters=dict(episodes=episodes, eval_every=50))
+                  for label, episodes in (("long", 300), ("short", 200))]
+    study = tiny_study(tmp_path, algorithms=algorithms)
+    part = run_study(study, tmp_path / "out", workers=1, progress=False, only=["short"])
+    assert (part.trained, part.already_stored) == (9, 0)
+    assert {r.record["label"] for r in ResultStore(tmp_path / "out").load().values()} == {"short"}
+    rest = run_study(study, tmp_path / "out", workers=1, progress=False)
+    assert (rest.trained, rest.already_stored) == (9, 9)
+    whole = run_study(study, tmp_path / "whole", workers=1, progress=False)
+    a, b = ResultStore(tmp_path / "out").load(), ResultStore(tmp_path / "whole").load()
+    assert a.keys() == b.keys() and whole.trained == 18
+    for run_id in a:  # the same chunks, hence the same bits, whether trained in parts or at once
+        for name in a[run_id].arrays:
+            np.testing.assert_array_equal(a[run_id].arrays[name], b[run_id].arrays[name])
+    with pytest.raises(ConfigError, match=r"--only.*did you mean 'short'"):
+        run_study(study, tmp_path / "out", workers=1, progress=False, only=["shrot"])
+
+
 def test_same_config_and_seed_give_identical_results(tmp_path):
     study = tiny_study(tmp_path)
     run_study(study, tmp_path / "a", workers=1, progress=False)

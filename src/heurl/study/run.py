@@ -11,6 +11,8 @@ from pathlib import Path
 import yaml
 from tqdm import tqdm
 
+from heurl.errors import ConfigError
+from heurl.parsing import suggest
 from heurl.study.config import StudyConfig, load_study
 from heurl.study.execute import run_chunks
 from heurl.study.plan import plan_chunks, plan_runs
@@ -28,7 +30,9 @@ class RunSummary:
 
 
 def run_study(study: StudyConfig | str | Path, out: str | Path, workers: int | None = None,
-              chunk_runs: int | None = None, progress: bool = True) -> RunSummary:
+              chunk_runs: int | None = None, progress: bool = True, only: list[str] | None = None) -> RunSummary:
+    """Train every run of ``study`` not yet stored in ``out``; with ``only``, just the chunks that hold
+    runs of those algorithm labels or task names (the others stay missing, and the report says so)."""
     if not isinstance(study, StudyConfig):
         study = load_study(study)
     execution = study.execution
@@ -38,7 +42,9 @@ def run_study(study: StudyConfig | str | Path, out: str | Path, workers: int | N
     workers = workers if workers is not None else (execution.workers or os.cpu_count() or 1)
 
     runs = plan_runs(study)
-    chunks = plan_chunks(study, runs)
+    chunks = plan_chunks(study, runs)  # before filtering: a chunk's batch never depends on ``only``
+    if only:
+        runs, chunks = selected(only, runs, chunks)
     store = ResultStore(out)
     start = time.perf_counter()
     with store.lock():
@@ -59,3 +65,18 @@ def run_study(study: StudyConfig | str | Path, out: str | Path, workers: int | N
         with bar:
             run_chunks(todo, workers, store_chunk)
     return RunSummary(len(runs), already, len(runs) - already, time.perf_counter() - start)
+
+
+def selected(only: list[str], runs: list, chunks: list) -> tuple[list, list]:
+    """The chunks holding a run whose algorithm label or task name is in ``only``, and their runs.
+
+    A chunk is trained whole even where it also holds other runs (entries that differ only in floats
+    share one): splitting it would change its batch, and with it the last bits of its results.
+    """
+    names = {r.label for r in runs} | {r.task for r in runs}
+    for name in only:
+        if name not in names:
+            raise ConfigError("--only", f"{name!r} is neither an algorithm label nor a task of the study",
+                              suggest(name, sorted(names)))
+    chunks = [c for c in chunks if any(r.label in only or r.task in only for r in c.runs)]
+    return [r for c in chunks for r in c.runs], chunks
