@@ -2,8 +2,8 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-OUT ?= results/frozenlake_qlearning
-STUDY ?= studies/frozenlake_qlearning.yaml
+OUT ?= results/frozenlake
+STUDY ?= studies/frozenlake.yaml
 
 .PHONY: run test test-slow bench clean
 
