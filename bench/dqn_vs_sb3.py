@@ -10,7 +10,8 @@ the mean of those steps per run. Each side runs in its own process, on one CPU t
 study worker sets it; torch with ``OMP_NUM_THREADS=1``), which reports its wall time, CPU time and
 peak resident memory (``ru_maxrss``). SB3 runs ``--sb3-runs`` runs one after another; the time of
 N runs is their mean time times N, said so in the output. Needs stable-baselines3 and torch in the
-Python that runs SB3 (``--sb3-python``, default: this one).
+Python that runs SB3 (``--sb3-python``, default: this one). A last row splits the N runs over one heurl
+process per core, as a study runs them.
 
     python bench/dqn_vs_sb3.py --out bench/out
 """
@@ -18,6 +19,7 @@ Python that runs SB3 (``--sb3-python``, default: this one).
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import os
 import resource
@@ -146,6 +148,15 @@ def main() -> None:
         heurl[n] = in_subprocess(sys.executable, "heurl", n, args.episodes)
         print(f"heurl N={n}: {heurl[n]['train_s']:.1f} s + {heurl[n]['compile_s']:.1f} s compile, "
               f"{heurl[n]['steps_per_s']:,.0f} steps/s", flush=True)
+    # The whole CPU, as a study uses it: N runs split over one single-threaded process per core.
+    cores = os.cpu_count() or 1
+    with concurrent.futures.ThreadPoolExecutor(cores) as pool:
+        parts = list(pool.map(lambda _: in_subprocess(sys.executable, "heurl", args.runs // cores, args.episodes),
+                              range(cores)))
+    all_cores = dict(processes=cores, runs=sum(p["runs"] for p in parts), train_s=max(p["train_s"] for p in parts),
+                     steps=sum(p["steps"] for p in parts), peak_rss_mib=sum(p["peak_rss_mib"] for p in parts))
+    all_cores["steps_per_s"] = all_cores["steps"] / all_cores["train_s"]
+    print(f"heurl N={all_cores['runs']} over {cores} processes: {all_cores['steps_per_s']:,.0f} steps/s", flush=True)
     steps = round(heurl[args.runs]["steps_per_run_mean"])
     sb3 = [in_subprocess(args.sb3_python, "sb3", seed, steps) for seed in range(args.sb3_runs)]
     sb3_per_run_s = sum(r["train_s"] for r in sb3) / len(sb3)
@@ -156,12 +167,14 @@ def main() -> None:
         config=dict(map="FL-A", error_rate=ERROR_RATE, learning_starts=LEARNING_STARTS, buffer_size=BUFFER,
                     batch_size=BATCH, train_frequency=TRAIN_FREQUENCY, target_network_frequency=TARGET_PERIOD,
                     network=[120, 84], heurl_episodes_per_run=args.episodes, steps_per_run=steps, threads=1),
-        heurl={str(n): r for n, r in heurl.items()},
+        heurl={str(n): r for n, r in heurl.items()}, heurl_all_cores=all_cores,
         sb3=dict(runs_trained=sb3, per_run_s=sb3_per_run_s, steps_per_s=sb3_steps_per_s,
                  n_runs_estimate_s=sb3_per_run_s * args.runs, peak_rss_mib=max(r["peak_rss_mib"] for r in sb3),
                  note=f"{args.sb3_runs} runs trained one after another; the time of {args.runs} is their mean x "
                       f"{args.runs}; SB3's DQN uses the Huber loss where CleanRL uses MSE"),
-        ratio_at_n=dict(n=args.runs, steps_per_s_ratio=ratio, wall_ratio_incl_compile=(
+        ratio_at_n=dict(n=args.runs, steps_per_s_ratio=ratio,
+                        all_cores_steps_per_s_ratio=all_cores["steps_per_s"] / sb3_steps_per_s,
+                        wall_ratio_incl_compile=(
             sb3_per_run_s * args.runs / (main_run["train_s"] + main_run["compile_s"]))))
     (args.out / "dqn_vs_sb3.json").write_text(json.dumps(result, indent=2))
 
@@ -172,6 +185,7 @@ def main() -> None:
     for n, r in heurl.items():
         print(f"{'heurl (all at once)':>24} {n:>5} {r['train_s']:>9.1f} {r['steps_per_s']:>11,.0f} "
               f"{r['peak_rss_mib']:>13.0f}   (+{r['compile_s']:.1f} s compile)")
+    print(f"heurl on all {cores} cores / SB3 on one: {all_cores['steps_per_s'] / sb3_steps_per_s:.1f}x steps/s")
     print(f"heurl / SB3 at N={args.runs}: {ratio:.1f}x steps/s "
           f"({result['ratio_at_n']['wall_ratio_incl_compile']:.1f}x wall time including compilation)")
 

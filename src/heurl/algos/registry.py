@@ -5,9 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from heurl.algos import dqn, qlearning
-from heurl.algos import sac
-from heurl.algos import hepo, ppo
+from heurl.algos import dqn, hepo, ppo, qlearning, sac
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
 
@@ -24,7 +22,7 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     "qlearning": Algorithm("qlearning", qlearning.QLearningConfig, qlearning.train, "episodes",
                            needs_discrete_observations=True),
-    "dqn": Algorithm("dqn", dqn.DQNConfig, dqn.train, "episodes", needs_discrete_observations=False),
+    "dqn": Algorithm("dqn", dqn.DQNConfig, dqn.train, "episodes"),
     "sac": Algorithm("sac", sac.SACConfig, sac.train, "steps"),
     "ppo": Algorithm("ppo", ppo.PPOConfig, ppo.train, "steps"),
     # HEPO and its baselines (J-only, H-only, J+H, PBRS, HuRL, EIPO, HEPO+PBRS): hyperparameters.method
