@@ -31,7 +31,7 @@ def test_solves_frozen_lake_without_a_heuristic():
     config = DQNConfig(episodes=2000, eval_every=500, exploration_fraction=0.5)
     out = train_seeds(config, env, heuristic, HeuristicParams(scale=0.0))
     np.testing.assert_array_equal(out["eval/success_rate"][:, -2:], 1.0)
-    np.testing.assert_array_equal(out["eval/length"][:, -1], 25.0)
+    np.testing.assert_allclose(out["eval/length"][:, -1], 25.0, rtol=1e-6)  # a float32 mean of 15 lengths
 
 
 @pytest.mark.slow
