@@ -32,7 +32,7 @@ class FakeResults:
 
     def series(self, label, condition, name, task):
         if name == "train/task_return":
-            return self._series[label][task]
+            return self._series[label].get(task, np.empty((0, CHECKPOINTS)))
         return np.tile(np.arange(1, CHECKPOINTS + 1) * 1000, (SEEDS, 1))
 
 
@@ -65,7 +65,7 @@ def test_suite_statistics_equal_rliables(study):
     results, _ = study
     stats = suite.suite_statistics(results, reps=2000)
     assert stats.labels == ["H-only", "HEPO", "J-only"]
-    tables = {k: suite.score_table(results, k, 0.4) for k in results.labels}
+    tables = {k: suite.score_table(results, k, TASKS, 0.4) for k in results.labels}
     j_random, j_ref = tables["Random"].mean(0), tables["H-only"].mean(0)
     for label in stats.labels:
         ours = stats.normalized[label]
@@ -100,6 +100,15 @@ def test_performance_profiles_count_runs_above_each_threshold(study):
         pooled = stats.normalized[label].ravel()
         np.testing.assert_allclose(profile, [(pooled > tau).mean() for tau in suite.PROFILE_TAUS])
         assert np.all(interval[0] <= profile + 1e-12) and np.all(profile <= interval[1] + 1e-12)
+
+
+def test_a_task_without_stored_runs_is_left_out_of_the_suite(study):
+    results, _ = study
+    partial = FakeResults(results._series, {p.label: p.config for p in results.planned})
+    partial.tasks = [*TASKS, "Ant"]  # planned, never trained (``heurl study run --only``)
+    stats = suite.suite_statistics(partial, reps=200)
+    assert stats.tasks == TASKS
+    np.testing.assert_array_equal(stats.normalized["HEPO"], suite.suite_statistics(results, reps=200).normalized["HEPO"])
 
 
 def test_no_statistics_without_an_h_only_entry(study):

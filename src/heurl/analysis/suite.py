@@ -65,9 +65,9 @@ def final_scores(results: StudyResults, label: str, task: str, final_fraction: f
     return np.where(finite.any(1), np.nansum(np.where(finite, tail, 0.0), 1) / np.maximum(finite.sum(1), 1), 0.0)
 
 
-def score_table(results: StudyResults, label: str, final_fraction: float) -> np.ndarray | None:
+def score_table(results: StudyResults, label: str, tasks: list[str], final_fraction: float) -> np.ndarray | None:
     """(seeds, tasks) final scores, or None unless every task has the same number of stored seeds."""
-    columns = [final_scores(results, label, task, final_fraction) for task in results.tasks]
+    columns = [final_scores(results, label, task, final_fraction) for task in tasks]
     if not columns or len({len(c) for c in columns}) != 1 or not len(columns[0]):
         return None
     return np.stack(columns, axis=1)
@@ -79,7 +79,12 @@ def suite_statistics(results: StudyResults, reps: int | None = None) -> SuiteSta
     if random is None or reference is None:
         return None
     spec = results.study.analysis
-    tables = {label: score_table(results, label, spec.final_fraction) for label in results.labels}
+    # the tasks with stored runs of both references: a study trained in part (``--only``) still has a suite
+    tasks = [task for task in results.tasks
+             if all(len(final_scores(results, label, task, spec.final_fraction)) for label in (random, reference))]
+    if len(tasks) < 2:
+        return None
+    tables = {label: score_table(results, label, tasks, spec.final_fraction) for label in results.labels}
     if tables[random] is None or tables[reference] is None:
         return None
     j_random, j_reference = tables[random].mean(0), tables[reference].mean(0)
@@ -101,7 +106,7 @@ def suite_statistics(results: StudyResults, reps: int | None = None) -> SuiteSta
     points, intervals = aggregate.performance_profile(normalized, PROFILE_TAUS, reps=min(reps, 2000),
                                                       confidence=spec.confidence)
     profiles = {k: (points[k], intervals[k]) for k in compared}
-    return SuiteStatistics(compared, results.tasks, normalized, iqm, improvement, profiles, random, reference)
+    return SuiteStatistics(compared, tasks, normalized, iqm, improvement, profiles, random, reference)
 
 
 # --- figures ---------------------------------------------------------------------------------------------

@@ -163,7 +163,7 @@ def _suite_section(results: StudyResults, directory: Path) -> list[str]:
     if alpha is not None:
         parts += ["", "The Lagrange multiplier alpha over training:", "", f"![alpha]({alpha.relative_to(directory)})"]
     parts += ["", "Training task return per task:", ""]
-    for task in results.tasks:
+    for task in stats.tasks:
         curves = learning_curves(results, figures, task, SUITE_METRIC, "training task return")
         parts.append(f"![{task}]({curves[0].relative_to(directory)})")
     return parts + [""]
