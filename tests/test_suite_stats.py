@@ -111,6 +111,18 @@ def test_a_task_without_stored_runs_is_left_out_of_the_suite(study):
     np.testing.assert_array_equal(stats.normalized["HEPO"], suite.suite_statistics(results, reps=200).normalized["HEPO"])
 
 
+def test_a_task_where_h_only_is_no_better_than_random_is_left_out_with_the_reason(study):
+    results, series = study
+    flat = {label: {**tasks, "PM-A": np.full((SEEDS, CHECKPOINTS), 0.05)} for label, tasks in series.items()}
+    flat["HEPO"]["PM-A"] = np.full((SEEDS, CHECKPOINTS), 0.6)  # without the rule: (0.6 - 0.05) / 0 -> inf
+    partial = FakeResults(flat, {p.label: p.config for p in results.planned})
+    partial.tasks = [*TASKS, "PM-A"]
+    stats = suite.suite_statistics(partial, reps=200)
+    assert stats.tasks == TASKS and list(stats.left_out) == ["PM-A"]
+    assert "suite_min_gap" in stats.left_out["PM-A"]
+    assert all(np.isfinite(v).all() for v in stats.normalized.values())
+
+
 def test_no_statistics_without_an_h_only_entry(study):
     results, series = study
     without = FakeResults({k: v for k, v in series.items() if k != "H-only"},

@@ -39,6 +39,7 @@ class SuiteStatistics:
     profiles: dict[str, tuple[np.ndarray, np.ndarray]]  # label -> (fraction above each tau, (2, taus) interval)
     random_label: str
     reference_label: str
+    left_out: dict[str, str]  # task -> why it has no normalized score
 
 
 def reference_labels(results: StudyResults) -> tuple[str | None, str | None]:
@@ -79,18 +80,27 @@ def suite_statistics(results: StudyResults, reps: int | None = None) -> SuiteSta
     if random is None or reference is None:
         return None
     spec = results.study.analysis
-    # the tasks with stored runs of both references: a study trained in part (``--only``) still has a suite
-    tasks = [task for task in results.tasks
-             if all(len(final_scores(results, label, task, spec.final_fraction)) for label in (random, reference))]
+    # the tasks with stored runs of both references (a study trained in part, ``--only``, still has a suite)
+    # on which H-only beats random by enough to scale the task
+    tasks, left_out = [], {}
+    for task in results.tasks:
+        scores = {label: final_scores(results, label, task, spec.final_fraction) for label in results.labels}
+        if not (len(scores[random]) and len(scores[reference])):
+            continue
+        everything = np.concatenate([v for v in scores.values() if len(v)])
+        gap, span = scores[reference].mean() - scores[random].mean(), np.ptp(everything)
+        if gap <= spec.suite_min_gap * span:
+            left_out[task] = (f"{reference} {scores[reference].mean():.3g} vs {random} {scores[random].mean():.3g}: "
+                              f"a gap of {gap / span if span else 0.0:.1%} of the task's range, below "
+                              f"suite_min_gap = {spec.suite_min_gap:g}")
+            continue
+        tasks.append(task)
     if len(tasks) < 2:
         return None
     tables = {label: score_table(results, label, tasks, spec.final_fraction) for label in results.labels}
     if tables[random] is None or tables[reference] is None:
         return None
     j_random, j_reference = tables[random].mean(0), tables[reference].mean(0)
-    span_ok = j_reference != j_random
-    if not span_ok.all():
-        return None  # H-only is no better than random on some task: nothing to normalize by
     compared = [label for label in results.labels if label != random and tables[label] is not None]
     normalized = {label: aggregate.normalized_score(tables[label], j_random, j_reference) for label in compared}
     reps = reps or spec.bootstrap_reps
@@ -106,7 +116,7 @@ def suite_statistics(results: StudyResults, reps: int | None = None) -> SuiteSta
     points, intervals = aggregate.performance_profile(normalized, PROFILE_TAUS, reps=min(reps, 2000),
                                                       confidence=spec.confidence)
     profiles = {k: (points[k], intervals[k]) for k in compared}
-    return SuiteStatistics(compared, tasks, normalized, iqm, improvement, profiles, random, reference)
+    return SuiteStatistics(compared, tasks, normalized, iqm, improvement, profiles, random, reference, left_out)
 
 
 # --- figures ---------------------------------------------------------------------------------------------

@@ -10,8 +10,7 @@ import numpy as np
 
 from heurl.analysis.figures import learning_curves, visit_heatmaps
 from heurl.analysis.results import StudyResults
-from heurl.analysis.suite import METRIC as SUITE_METRIC
-from heurl.analysis.suite import alpha_figure, suite_figures, suite_statistics
+from heurl.analysis.suite import METRIC as SUITE_METRIC, alpha_figure, final_scores, suite_figures, suite_statistics
 from heurl.analysis.tolerance import ToleranceRow, csv_columns, thresholds, tolerance_table
 from heurl.analysis.trajectories import trajectory_figures
 from heurl.envs.frozen_lake import FrozenLake
@@ -98,6 +97,8 @@ def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], di
     if len(results.tasks) > 1:
         parts += [f"## Task {task}", ""]
     parts += [f"Environment: {spec.env.name} {spec.env.options}; heuristic: {spec.heuristic}.", ""]
+    if not any(r.task == task and r.run_id in results.stored for r in results.planned):
+        return parts + ["No runs of this task are stored yet.", ""]
     parts += [f"{level} Tolerance to misleading heuristics", ""]
     parts += _tolerance_section([r for r in rows if r.task == task], algorithm_of, study.analysis)
     parts += ["", f"{level} Routes at the final evaluation", "",
@@ -134,6 +135,10 @@ def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], di
     return parts
 
 
+def _mean_or_none(values):
+    return float(np.mean(values)) if len(values) else None
+
+
 def _suite_section(results: StudyResults, directory: Path) -> list[str]:
     """HEPO's suite statistics, for a study of several tasks with random and H-only entries."""
     stats = suite_statistics(results) if len(results.tasks) > 1 else None
@@ -155,6 +160,12 @@ def _suite_section(results: StudyResults, directory: Path) -> list[str]:
         rows.append([label, len(stats.normalized[label]), *iqm, *poi])
     parts.append(table(["algorithm", "runs per task", "IQM", "CI low", "CI high",
                         f"P(> {stats.reference_label})", "CI low", "CI high"], rows))
+    parts += ["", f"Tasks: {', '.join(stats.tasks)}."]
+    parts += [f"Left out of the suite: {task} ({why})." for task, why in stats.left_out.items()]
+    parts += ["", "Mean final score (unnormalized) per task:", ""]
+    parts.append(table(["algorithm", *results.tasks], [
+        [label, *[_mean_or_none(final_scores(results, label, task, spec.final_fraction)) for task in results.tasks]]
+        for label in results.labels]))
     parts += ["", f"![IQM]({paths['iqm'].relative_to(directory)})"]
     if "improvement" in paths:
         parts += ["", f"![probability of improvement]({paths['improvement'].relative_to(directory)})"]

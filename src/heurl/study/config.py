@@ -76,6 +76,9 @@ class AnalysisSpec:
     unstable_spread: float = param(0.3, within=(0.0, 1.0))  # (b) interdecile range at least this ...
     unstable_spread_factor: float = param(2.0, within=(1.0, None))  # ... and this many times the e = 0 spread
     unstable_p_value: float = param(0.05, within=(0.0, 1.0))  # (c) one-sided Mann-Whitney against e = 0
+    # HEPO's normalized score divides by J(H-only) - J(random); a task where H-only is not better than random
+    # by this share of the task's score range (over all runs) has no scale and is left out of the suite
+    suite_min_gap: float = param(0.1, within=(0.0, 1.0))
     confidence: float = param(0.95, within=(0.5, 0.999))
     bootstrap_reps: int = param(10_000, within=(100, None))
 
