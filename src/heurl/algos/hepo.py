@@ -90,7 +90,7 @@ from heurl.algos.normalization import (normalized, observation_step, return_stat
                                        scaled_rewards, updated)
 from heurl.algos.policy_episodes import evaluate
 from heurl.algos.ppo import (PATH_EPISODES, Agent, Checkpoint, PPOConfig, action_distribution, clipped_surrogate_loss,
-                             evaluation_iterations, gae_advantages, next_state_values, value_loss,
+                             evaluation_iterations, gae_advantages, next_state_values, final_test_records, value_loss,
                              vector_of, with_vector, with_vector_observations)
 from heurl.algos.records import evaluation_records
 from heurl.envs.core import Environment, step_autoreset
@@ -527,13 +527,4 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
 
     records = runner.records
     out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    best = runner.best
-    protocols = ("test_stochastic", "test_mean")
-    totals, paths = jax.vmap(lambda deterministic, k: evaluate(
-        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), config.test_episodes, position))(
-        jnp.array([False, True]), jax.random.split(test_key, len(protocols)))
-    for i, prefix in enumerate(protocols):
-        out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
-        if position is not None:
-            out[f"{prefix}/path"] = paths[i].astype(jnp.float16)
-    return out
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes, position)}

@@ -563,12 +563,19 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
     records = runner.records
     out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    best = runner.best
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes, position)}
+
+
+def final_test_records(env, heuristic, params, key, policy, best: Checkpoint, episodes: int, position) -> dict:
+    """The best checkpoint's test episodes, stochastic and mean action (the paper's Fig. 7), paths included.
+
+    ``policy(agent, obs_stats, deterministic)`` is the trainer's acting function."""
     # both test protocols in one vmapped call: one copy of the episode loop to compile instead of two
     protocols = ("test_stochastic", "test_mean")
     totals, paths = jax.vmap(lambda deterministic, k: evaluate(
-        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), config.test_episodes, position))(
-        jnp.array([False, True]), jax.random.split(test_key, len(protocols)))
+        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), episodes, position))(
+        jnp.array([False, True]), jax.random.split(key, len(protocols)))
+    out = {}
     for i, prefix in enumerate(protocols):
         out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
         if position is not None:
