@@ -156,3 +156,22 @@ def test_kill_9_mid_study_then_rerun_loses_and_duplicates_nothing(tmp_path):
             np.testing.assert_array_equal(value, reference[run_id].arrays[name])
             if run_id in stored_before:
                 np.testing.assert_array_equal(value, stored_before[run_id].arrays[name])
+
+
+def test_runs_train_to_the_same_results_in_turns_or_side_by_side(tmp_path):
+    """DQN's chunks train one run at a time on a CPU (its registry default); vmapping all gives the
+    same results up to float rounding (the heuristic keeps greedy actions clear of near-ties)."""
+    dqn = dict(name="dqn", hyperparameters=dict(buffer_size=300, batch_size=16, learning_starts=6, train_frequency=2,
+                                                target_network_frequency=8, learning_rate=1e-3, episodes=45))
+    changes = dict(algorithms=[dqn], corruption=dict(error_rates=[0.0, 0.3], no_heuristic_baseline=False),
+                   seeds=2, evaluation=dict(every=15, episodes=3))
+    run_study(tiny_study(tmp_path, **changes), tmp_path / "turns", workers=1, progress=False)
+    run_study(tiny_study(tmp_path, **changes, execution=dict(vmap_runs=64)), tmp_path / "side", workers=1,
+              progress=False)
+    turns, side = ResultStore(tmp_path / "turns").load(), ResultStore(tmp_path / "side").load()
+    assert turns.keys() == side.keys() and len(turns) == 4
+    assert {r.record["chunk"]["vmap_runs"] for r in turns.values()} == {1}
+    assert {r.record["chunk"]["vmap_runs"] for r in side.values()} == {4}
+    for run_id in turns:
+        for name, array in turns[run_id].arrays.items():
+            np.testing.assert_allclose(array, side[run_id].arrays[name], rtol=1e-4, atol=1e-5, err_msg=name)

@@ -17,12 +17,16 @@ class Algorithm:
     train: Callable  # train(config, env, heuristic, heuristic_params, key) -> dict of arrays
     budget_unit: str  # what ``eval/x`` counts: "episodes" or "steps"
     needs_discrete_observations: bool = False
+    # On a CPU, the runs of a chunk that one program vmaps; the others take turns (lax.map). 0: all.
+    # DQN's 90 vmapped runs move 50 MB of networks and Adam moments per update and keep none in
+    # cache; one run at a time is 1.8x faster on this project's 2-core CPU (docs/benchmarks.md).
+    cpu_vmap_runs: int = 0
 
 
 ALGORITHMS: dict[str, Algorithm] = {
     "qlearning": Algorithm("qlearning", qlearning.QLearningConfig, qlearning.train, "episodes",
                            needs_discrete_observations=True),
-    "dqn": Algorithm("dqn", dqn.DQNConfig, dqn.train, "episodes"),
+    "dqn": Algorithm("dqn", dqn.DQNConfig, dqn.train, "episodes", cpu_vmap_runs=1),
     "sac": Algorithm("sac", sac.SACConfig, sac.train, "steps"),
     "ppo": Algorithm("ppo", ppo.PPOConfig, ppo.train, "steps"),
     # HEPO and its baselines (J-only, H-only, J+H, PBRS, HuRL, EIPO, HEPO+PBRS): hyperparameters.method

@@ -88,6 +88,9 @@ class ExecutionSpec:
     backend: Literal["local"] = "local"
     workers: int = param(0, within=(0, None))  # processes; 0: one per CPU core, at most one per chunk
     chunk_runs: int = param(0, within=(0, None))  # runs per compiled batch; 0: split each group across workers
+    # runs of a chunk that its program trains side by side (vmap); the others take turns in the same
+    # program (lax.map). 0: the algorithm's choice for the backend (registry.Algorithm.cpu_vmap_runs)
+    vmap_runs: int = param(0, within=(0, None))
 
 
 @dataclass(frozen=True)

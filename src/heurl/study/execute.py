@@ -1,4 +1,7 @@
-"""Train chunks of runs: each chunk is one jitted, vmapped ``train``; chunks run in a process pool.
+"""Train chunks of runs: each chunk is one jitted program of ``train``; chunks run in a process pool.
+
+A chunk's program trains ``vmap_width`` runs side by side (``vmap``) and the groups of them one
+after another (``lax.map``), all in one compiled program; a run's results do not depend on the width.
 
 The backend only moves chunks to processes and results back; what a chunk computes depends on the
 chunk alone, so results do not depend on the number of workers or on which runs were stored
@@ -57,6 +60,18 @@ def _stack(items):
     return jax.tree.map(lambda *xs: np.stack(xs), *items)
 
 
+def vmap_width(chunk: Chunk) -> int:
+    """How many of ``chunk``'s runs its program trains side by side."""
+    width = chunk.vmap_runs or (algorithm(chunk.algorithm).cpu_vmap_runs if jax.default_backend() == "cpu" else 0)
+    return min(width or chunk.batch, chunk.batch)
+
+
+def runs_program(train: Callable, width: int) -> Callable:
+    """A jitted ``(configs, heuristic_params, keys) -> outputs`` over stacked runs, ``width`` side by side."""
+    one = lambda run: train(*run)  # noqa: E731
+    return jax.jit(lambda *runs: jax.lax.map(one, runs, batch_size=None if width == 1 else width))
+
+
 def train_chunk(chunk: Chunk) -> list[RunResult]:
     """Train every run of ``chunk`` in one compiled program; return their results."""
     algo = algorithm(chunk.algorithm)
@@ -65,13 +80,14 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
     params = _stack([r.heuristic_params for r in padded])
     keys = jax.vmap(jax.random.key)(np.array([r.seed for r in padded], dtype=np.uint32))
 
+    width = vmap_width(chunk)
     shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env), repr(chunk.heuristic),
-                 chunk.batch)
+                 chunk.batch, width)
     start = time.perf_counter()
     if shape_key not in _programs:
         env = chunk.env.build()
         heuristic = heuristic_for(chunk.heuristic, env, chunk.env)
-        program = jax.jit(jax.vmap(lambda c, p, k: algo.train(c, env, heuristic, p, k)))
+        program = runs_program(lambda c, p, k: algo.train(c, env, heuristic, p, k), width)
         _programs[shape_key] = program.lower(configs, params, keys).compile()
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
@@ -86,7 +102,7 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
                       heuristic=repr(chunk.heuristic), budget_unit=algo.budget_unit, finished_at=finished,
                       wall_time_s=(compile_s + train_s) / len(chunk.runs),
                       chunk=dict(chunk_id=chunk.chunk_id, runs=len(chunk.runs), batch=chunk.batch,
-                                 compile_s=compile_s, train_s=train_s), **context)
+                                 compile_s=compile_s, train_s=train_s, vmap_runs=width), **context)
         results.append(RunResult(run.run_id, record, {k: np.asarray(v[i]) for k, v in outputs.items()}))
     return results
 

@@ -68,7 +68,8 @@ class Chunk:
     env: EnvSpec
     heuristic: Any
     runs: tuple[RunSpec, ...]
-    batch: int  # the vmapped batch size; runs are padded up to it so every chunk of a group shares it
+    batch: int  # the compiled batch size; runs are padded up to it so every chunk of a group shares it
+    vmap_runs: int = 0  # runs trained side by side; 0: the algorithm's choice (execute.vmap_width)
 
 
 def conditions(study: StudyConfig) -> list[Condition]:
@@ -118,7 +119,8 @@ def plan_chunks(study: StudyConfig, runs: list[RunSpec]) -> list[Chunk]:
         for start in range(0, len(members), size):
             part = tuple(members[start:start + size])
             chunk_id = hashlib.sha256("".join(r.run_id for r in part).encode()).hexdigest()[:16]
-            chunks.append(Chunk(chunk_id, algorithm, tasks[task].env, tasks[task].heuristic, part, size))
+            chunks.append(Chunk(chunk_id, algorithm, tasks[task].env, tasks[task].heuristic, part, size,
+                                study.execution.vmap_runs))
     return chunks
 
 
