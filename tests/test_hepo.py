@@ -68,12 +68,23 @@ def test_mixed_advantages_are_convex_combinations():
 
 
 def test_alpha_moves_against_the_sign_of_the_gap_and_stays_non_negative():
-    config = HEPOConfig(alpha_lr=0.1, alpha_grad_clip=1.0)
+    step = lambda alpha, gap: float(hepo.projected_alpha_step(jnp.float32(alpha), jnp.float32(gap), 0.1, 1.0))  # noqa: E731
     # pi behind pi_H (gap J(pi) - J(pi_H) < 0): alpha rises, by at most lr * clip
-    assert float(hepo.projected_alpha_step(jnp.float32(0.2), jnp.float32(-5.0), config)) == pytest.approx(0.3)
+    assert step(0.2, -5.0) == pytest.approx(0.3)
     # pi ahead: alpha falls, but never below 0
-    assert float(hepo.projected_alpha_step(jnp.float32(0.2), jnp.float32(0.5), config)) == pytest.approx(0.15)
-    assert float(hepo.projected_alpha_step(jnp.float32(0.02), jnp.float32(0.5), config)) == 0.0
+    assert step(0.2, 0.5) == pytest.approx(0.15)
+    assert step(0.02, 0.5) == 0.0
+
+
+def test_hepos_adam_step_moves_alpha_by_its_learning_rate_whatever_the_gaps_scale():
+    import optax
+
+    alpha, state = jnp.float32(0.0), optax.adam(0.01).init(jnp.float32(0.0))
+    for _ in range(3):  # a small, steady gap in pi_H's favour
+        alpha, state = hepo.adam_alpha_step(alpha, state, jnp.float32(-0.004), 0.01, 1.0)
+    assert float(alpha) == pytest.approx(0.03, rel=1e-3)
+    alpha, state = hepo.adam_alpha_step(alpha, state, jnp.float32(50.0), 0.01, 1.0)  # clipped, and pi ahead
+    assert 0.0 <= float(alpha) < 0.03
 
 
 def test_half_gap_is_positive_when_pis_environments_carry_more_task_advantage():

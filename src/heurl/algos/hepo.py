@@ -7,8 +7,10 @@ at the same time. Its Lagrangian (1 + alpha) J(pi) + H(pi) - alpha J(pi_H) gives
 (1 + alpha) A_J + A_H and alpha the gradient J(pi) - J(pi_H).
 
 Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks, GAE, clipped losses,
-Adam, normalization) with two critics, one per reward stream: stream 0 (the task critic) and stream 1
-(the heuristic critic). A method fixes the two streams, which policies there are, which of them
+Adam, normalization) with two values, one per reward stream: stream 0 (the task value) and stream 1
+(the heuristic value), two heads of its critic MLP (the HEPO code's default keeps both heads on one
+trunk; ``separate_critics`` gives each its own MLP, its ``separate: True``, at 1.5x the network cost).
+"Critic" below means the value head of one stream. A method fixes the two streams, which policies there are, which of them
 collects which environments, and how each weighs the two streams' advantages:
 
 ===========  ============================  ============  ======================  =====================
@@ -39,12 +41,13 @@ pi_new / pi_behaviour (for own samples an ordinary PPO ratio) and their own weig
 critics learn returns built from its own values on all samples.
 
 * HEPO: environments 0 .. N/2 - 1 always follow pi, the others pi_H (the official split). After the
-  update alpha takes one projected step: alpha <- max(0, alpha - alpha_lr * clip(g, +-alpha_grad_clip)).
+  update alpha takes one projected step, with Adam as the official code (``adam_alpha_step``):
+  alpha <- max(0, alpha + adam(alpha_lr) of clip(g, +-alpha_grad_clip)), each step about alpha_lr in size.
 * EIPO (Chen et al. 2022): the reference pi_E is task-only, and one policy collects all environments
   per iteration: the max stage (pi_E collects; pi learns off-policy from pi_E's samples) and the min
   stage (pi collects; pi_E learns off-policy). The stage flips when the mean raw advantage the off-policy
   learner sees drops below the previous iteration's (cleanrl's rule); the run starts in the max stage,
-  where alpha steps with the descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E,
+  where alpha takes a plain projected step (``projected_alpha_step``, as cleanrl's EIPO) with the descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E,
   normalized A_J): the importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
 
 Choices hepo.md leaves open, and the defaults taken here:
@@ -110,6 +113,8 @@ MAX_STAGE, MIN_STAGE = 1, 0  # EIPO: the policy that collects (1: the reference 
 class HEPOConfig(PPOConfig):
     method: Method = param("hepo", doc="what the policies learn from; see the module's table")
     heuristic_weight: float = param(1.0, within=(0.0, None), doc="lambda of j_plus_h: A_J + lambda A_H")
+    separate_critics: bool = param(
+        False, doc="a critic MLP per value (the HEPO code's separate); False: both values are heads of one critic")
     alpha_form: Literal["paper", "official_v2"] = param(
         "paper", doc="paper: (1 + alpha) A_J + A_H; official_v2: alpha A_J + A_H (both alpha >= 0)")
     alpha_init: float | None = param(None, within=(0.0, None), doc="None: 0 for HEPO, 0.5 for EIPO")
@@ -197,10 +202,19 @@ def mixed_advantages(weights, advantages) -> jax.Array:
     return (advantages @ weights) / jnp.sum(weights)
 
 
-def projected_alpha_step(alpha, gradient, config: HEPOConfig) -> jax.Array:
+def projected_alpha_step(alpha, gradient, lr, grad_clip) -> jax.Array:
     """Gradient descent on the Lagrangian in alpha, whose gradient is J(pi) - J(reference), kept >= 0."""
-    return jnp.maximum(0.0, alpha - config.alpha_lr * jnp.clip(gradient, -config.alpha_grad_clip,
-                                                               config.alpha_grad_clip))
+    return jnp.maximum(0.0, alpha - lr * jnp.clip(gradient, -grad_clip, grad_clip))
+
+
+def adam_alpha_step(alpha, opt_state, gradient, lr, grad_clip) -> tuple[jax.Array, optax.OptState]:
+    """The HEPO code's step: Adam on the clipped gradient J(pi) - J(reference), then alpha >= 0.
+
+    Adam moves alpha by about ``lr`` per step whatever the gradient's scale, so alpha follows the sign
+    of the gap rather than its size; a plain step of a half-gap of normalized advantages (~0.05)
+    would leave alpha near 0 for hundreds of iterations."""
+    updates, opt_state = optax.adam(lr).update(jnp.clip(gradient, -grad_clip, grad_clip), opt_state)
+    return jnp.maximum(0.0, alpha + updates), opt_state
 
 
 def half_gap(task_advantages, behaviour) -> jax.Array:
@@ -262,6 +276,7 @@ class Runner(NamedTuple):
     episode_task_return: jax.Array  # [envs]
     previous_h: jax.Array  # [envs]: the heuristic reward of the step that reached the current state
     alpha: jax.Array
+    alpha_opt: optax.OptState  # HEPO: Adam's state for alpha
     stage: jax.Array  # EIPO: which policy collects; else unused
     stage_score: jax.Array  # EIPO: the last iteration's mean raw advantage of the off-policy learner
     block: Block
@@ -281,7 +296,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
     is_evaluation = jnp.asarray(is_evaluation)
     env = with_vector_observations(env)
     distribution = action_distribution(env.action_space)
-    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2)
+    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2, separate_critics=config.separate_critics)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
 
     def with_clipped_vector(obs, vector):
@@ -434,9 +449,10 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         (agents, opt_states), losses = jax.lax.scan(lambda c, k: epoch(c, k, batch, weights),
                                                     (runner.agents, runner.opt_states), epoch_keys)
 
-        alpha, stage, stage_score = runner.alpha, runner.stage, runner.stage_score
+        alpha, alpha_opt, stage, stage_score = runner.alpha, runner.alpha_opt, runner.stage, runner.stage_score
         if method in ("hepo", "hepo_pbrs"):
-            alpha = projected_alpha_step(alpha, half_gap(normalized_advantages[..., 0], behaviour), config)
+            alpha, alpha_opt = adam_alpha_step(alpha, alpha_opt, half_gap(normalized_advantages[..., 0], behaviour),
+                                               config.alpha_lr, config.alpha_grad_clip)
         elif method == "eipo":
             raw_behaviour = behaviours_part(advantages, behaviour)
             # the off-policy learner of this stage: pi in the max stage, pi_E in the min stage
@@ -445,7 +461,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
             head, log_std, _ = agent.apply(jax.tree.map(lambda x: x[0], agents), batch[0])
             ratio = jnp.exp(distribution.log_prob(head, log_std, batch[1]) - batch[2])
             improvement = jnp.mean(ratio * batch[3][:, 0])  # E_{pi_E}[rho A_J^{pi_E}] ~ J(pi) - J(pi_E)
-            alpha = jnp.where(stage == MAX_STAGE, projected_alpha_step(alpha, improvement, config), alpha)
+            alpha = jnp.where(stage == MAX_STAGE, projected_alpha_step(alpha, improvement, config.alpha_lr,
+                                                                        config.alpha_grad_clip), alpha)
             switch = score < stage_score
             stage, stage_score = jnp.where(switch, 1 - stage, stage), jnp.where(switch, -jnp.inf, score)
 
@@ -464,7 +481,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
             losses={k: block.losses[k] + losses[k][:, :, 0].mean() for k in LOSS_NAMES})
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
-                        previous_h_end, alpha, stage, stage_score, block, runner.best, runner.records)
+                        previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best, runner.records)
         runner = jax.lax.cond(is_evaluation[i], evaluation, lambda r, i: r, runner, i)
         return runner, None
 
@@ -518,7 +535,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
     best = Checkpoint(pi_of(agent_params), obs_stats, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
     runner = Runner(agent_params, jax.vmap(optimizer.init)(agent_params), env_state, first_obs, obs_stats,
                     (return_stats(num_envs), return_stats(num_envs)), jnp.zeros(num_envs, jnp.float32),
-                    jnp.zeros(num_envs, jnp.float32), jnp.float32(config.initial_alpha), jnp.int32(MAX_STAGE),
+                    jnp.zeros(num_envs, jnp.float32), jnp.float32(config.initial_alpha),
+                    optax.adam(config.alpha_lr).init(jnp.float32(config.initial_alpha)), jnp.int32(MAX_STAGE),
                     jnp.float32(-jnp.inf), empty_block(), best, {})
     entry_shapes = jax.eval_shape(lambda r: evaluated(r, 0)[0], runner)
     runner = runner._replace(records=jax.tree.map(

@@ -284,20 +284,25 @@ class MLP(nn.Module):
 class Agent(nn.Module):
     """Separate actor and critic MLPs. Continuous actions: the actor gives the mean, beside a
     state-independent log-std, initially 0. Discrete actions: the actor gives the logits (CleanRL's
-    ``ppo.py``), and the log-std is None. ``critics > 1`` adds critic MLPs of their own, one per reward
-    stream, their values stacked on the last axis (HEPO's task and heuristic critics)."""
+    ``ppo.py``), and the log-std is None. ``critics > 1`` gives one value per reward stream, stacked on
+    the last axis (HEPO's task and heuristic values): as heads of the one critic MLP, or with
+    ``separate_critics`` each from a critic MLP of its own (the HEPO code's ``separate`` option)."""
 
     action_dim: int
     discrete: bool = False
     critics: int = 1
+    separate_critics: bool = False
 
     @nn.compact
     def __call__(self, obs):
         x = jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation) else obs
-        value = MLP(1, 1.0, name="critic")(x)[..., 0]
-        if self.critics > 1:
-            value = jnp.stack([value] + [MLP(1, 1.0, name=f"critic_{i}")(x)[..., 0]
-                                         for i in range(1, self.critics)], axis=-1)
+        if self.critics == 1:
+            value = MLP(1, 1.0, name="critic")(x)[..., 0]
+        elif self.separate_critics:
+            value = jnp.stack([MLP(1, 1.0, name="critic" if i == 0 else f"critic_{i}")(x)[..., 0]
+                               for i in range(self.critics)], axis=-1)
+        else:
+            value = MLP(self.critics, 1.0, name="critic")(x)
         if self.discrete:
             return MLP(self.action_dim, 0.01, name="actor")(x), None, value
         mean = MLP(self.action_dim, 0.01, name="actor_mean")(x)

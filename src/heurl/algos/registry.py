@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from heurl.algos import dqn, hepo, ppo, qlearning, sac
+from heurl.algos import dqn, hepo, hepo_sac, ppo, qlearning, sac
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
 
@@ -31,6 +31,8 @@ ALGORITHMS: dict[str, Algorithm] = {
     "ppo": Algorithm("ppo", ppo.PPOConfig, ppo.train, "steps"),
     # HEPO and its baselines (J-only, H-only, J+H, PBRS, HuRL, EIPO, HEPO+PBRS): hyperparameters.method
     "hepo": Algorithm("hepo", hepo.HEPOConfig, hepo.train, "steps"),
+    # HEPO's constraint on two SAC agents (an extension: no public reference)
+    "hepo_sac": Algorithm("hepo_sac", hepo_sac.HEPOSACConfig, hepo_sac.train, "steps"),
 }
 
 

@@ -82,12 +82,16 @@ class SACConfig:
 
 
 class SoftQNetwork(nn.Module):
+    """One soft Q-value; with ``streams`` > 0, one per reward stream (heads on one trunk, last axis)."""
+
+    streams: int = 0
+
     @nn.compact
     def __call__(self, features: jax.Array, action: jax.Array) -> jax.Array:
         x = jnp.concatenate([features, action], -1)
         x = nn.relu(nn.Dense(256)(x))
         x = nn.relu(nn.Dense(256)(x))
-        return nn.Dense(1)(x)[..., 0]
+        return nn.Dense(self.streams)(x) if self.streams else nn.Dense(1)(x)[..., 0]
 
 
 class Actor(nn.Module):
@@ -141,35 +145,44 @@ class Networks:
         return squashed_gaussian(mean, log_std, noise, self.action_scale, self.action_bias)
 
 
-def networks_for(env: Environment) -> Networks:
+def networks_for(env: Environment, streams: int = 0) -> Networks:
     space = env.action_space
     # numpy, so the bounds are constants of the program rather than values traced under jit
     low = np.broadcast_to(np.asarray(space.low, np.float32), space.shape)
     high = np.broadcast_to(np.asarray(space.high, np.float32), space.shape)
     encoder = DrQEncoder() if isinstance(env.observation_space, MapObservation) else None
-    return Networks(Actor(space.shape[0]), SoftQNetwork(), encoder, (high - low) / 2.0, (high + low) / 2.0)
+    return Networks(Actor(space.shape[0]), SoftQNetwork(streams), encoder, (high - low) / 2.0, (high + low) / 2.0)
 
 
 # The losses are pure functions of parameters and arrays, so that learners with several actors
 # and critics (HEPO's task and heuristic critics) can combine them.
 
 def soft_q_target(reward, terminated, next_q, next_log_prob, alpha, gamma) -> jax.Array:
-    """r + gamma * (min_i Q'_i(s', a') - alpha * log pi(a' | s')), without the bootstrap at termination."""
+    """r + gamma * (min_i Q'_i(s', a') - alpha * log pi(a' | s')), without the bootstrap at termination.
+
+    With reward streams (``reward`` ``[batch, streams]``) each stream's target carries the entropy
+    term, so a combination of the streams with weights summing to 1 is the soft Q of the combined reward.
+    """
+    if reward.ndim > next_log_prob.ndim:
+        next_log_prob, terminated = next_log_prob[..., None], terminated[..., None]
     soft_value = next_q.min(0) - alpha * next_log_prob
     return reward + gamma * jnp.where(terminated, 0.0, soft_value)
 
 
 def critic_loss(critic_params, nets: Networks, obs, action, target) -> tuple[jax.Array, jax.Array]:
-    """Sum over the twin critics of the mean squared error to ``target``; the features as auxiliary output."""
+    """Sum over the twin critics (and streams) of the mean squared error to ``target``; the features as
+    auxiliary output."""
     features = nets.features(critic_params["encoder"], obs)
     q = nets.q_values(critic_params["q"], features, action)
-    return ((q - target) ** 2).mean(-1).sum(), features
+    return ((q - target) ** 2).mean(1).sum(), features
 
 
-def actor_loss(actor_params, nets: Networks, q_params, features, noise, alpha) -> jax.Array:
-    """E[alpha * log pi(a | s) - min_i Q_i(s, a)] with a reparameterised a ~ pi(s)."""
+def actor_loss(actor_params, nets: Networks, q_params, features, noise, alpha, weights=None) -> jax.Array:
+    """E[alpha * log pi(a | s) - min_i Q_i(s, a)] with a reparameterised a ~ pi(s); with reward streams,
+    min_i Q_i is each stream's and ``weights`` (summing to 1) combine them."""
     action, log_prob = nets.sample(actor_params, features, noise)
-    return (alpha * log_prob - nets.q_values(q_params, features, action).min(0)).mean()
+    q = nets.q_values(q_params, features, action).min(0)
+    return (alpha * log_prob - (q if weights is None else q @ weights)).mean()
 
 
 def alpha_loss(log_alpha, log_prob, target_entropy) -> jax.Array:
@@ -226,8 +239,11 @@ class Batch(NamedTuple):
 
 
 def update(config: SACConfig, nets: Networks, agent: AgentState, batch: Batch, key: jax.Array,
-           step: jax.Array) -> AgentState:
-    """A critic step, the delayed actor and temperature steps when ``step`` is due, and the target update."""
+           step: jax.Array, weights=None) -> AgentState:
+    """A critic step, the delayed actor and temperature steps when ``step`` is due, and the target update.
+
+    With reward streams (``batch.reward`` ``[batch, streams]``) the actor maximizes their soft Q-values
+    combined with ``weights``."""
     tx = optimizers_for(config)
     target_key, actor_key = jax.random.split(key)
     noise = lambda k: jax.random.normal(k, batch.action.shape)  # noqa: E731
@@ -246,7 +262,7 @@ def update(config: SACConfig, nets: Networks, agent: AgentState, batch: Batch, k
     def actor_step(i, state):
         actor, actor_opt, log_alpha, alpha_opt = state
         loss_key, alpha_key = jax.random.split(jax.random.fold_in(actor_key, i))
-        grads = jax.grad(actor_loss)(actor, nets, critic["q"], features, noise(loss_key), jnp.exp(log_alpha))
+        grads = jax.grad(actor_loss)(actor, nets, critic["q"], features, noise(loss_key), jnp.exp(log_alpha), weights)
         updates, actor_opt = tx.actor.update(grads, actor_opt)
         actor = optax.apply_updates(actor, updates)
         if config.autotune:
@@ -304,6 +320,14 @@ def empty_replay(config: SACConfig, env: Environment, nets: Networks, obs, state
 def learner_batch(config: SACConfig, env, heuristic, params: HeuristicParams, nets: Networks,
                   buffer: replay.ReplayBuffer, key: jax.Array) -> Batch:
     """A uniform sample of the buffer with the learner's reward formed and map images redrawn."""
+    batch, received = sampled_batch(config, env, heuristic, params, nets, buffer, key)
+    return batch._replace(reward=batch.reward + params.scale * received)
+
+
+def sampled_batch(config: SACConfig, env, heuristic, params: HeuristicParams, nets: Networks,
+                  buffer: replay.ReplayBuffer, key: jax.Array) -> tuple[Batch, jax.Array]:
+    """A uniform sample of the buffer, map images redrawn, with the task reward alone, and the
+    (possibly corrupted, unscaled) heuristic term of each sampled transition."""
     sample_key, draw_key = jax.random.split(key)
     t = replay.sample(buffer, sample_key, config.batch_size)
     if config.heuristic_at == "replay":
@@ -317,7 +341,7 @@ def learner_batch(config: SACConfig, env, heuristic, params: HeuristicParams, ne
     if nets.encoder is not None:
         obs = MapObservation(obs, jax.vmap(env.map_image)(t.state))
         next_obs = MapObservation(next_obs, jax.vmap(env.map_image)(t.next_state))
-    return Batch(obs, t.action, t.reward + params.scale * received, t.terminated, next_obs)
+    return Batch(obs, t.action, t.reward, t.terminated, next_obs), received
 
 
 def policy(nets: Networks, actor, encoder, stochastic):

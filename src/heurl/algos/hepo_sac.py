@@ -1,0 +1,219 @@
+"""HEPO for SAC, an extension: no public reference exists, so every choice below is this project's.
+
+HEPO's problem (``heurl.algos.hepo``): maximize J(pi) + H(pi) subject to J(pi) >= J(pi_H), where pi_H is
+trained on the heuristic reward H alone at the same time, with the Lagrangian (1 + alpha) J(pi) + H(pi)
+- alpha J(pi_H). Here both policies are CleanRL SAC agents (``heurl.algos.sac``: the same networks,
+losses, temperature tuning and delays) whose twin soft Q-networks have one head per reward stream,
+stream 0 the task reward r and stream 1 the heuristic reward h = scale * F' (the study's possibly
+corrupted term):
+
+* Collection: two environments step together, environment 0 driven by pi and environment 1 by pi_H
+  (HEPO's split of the environments into halves); both transitions go into one shared replay buffer,
+  which holds the task reward and the received heuristic term apart. ``total_timesteps``,
+  ``learning_starts``, ``buffer_size`` and ``eval_every`` count the steps of both environments.
+* Learning: at every step after ``learning_starts`` each agent takes SAC's update on one batch of the
+  shared buffer (SAC is off-policy, so samples of either behaviour need no importance weight). Each
+  stream's soft Q target carries the agent's entropy term, so weights summing to 1 give the soft Q of
+  the weighted reward; pi's actor maximizes ((1 + alpha) Q_J + Q_H) / (2 + alpha) (``lagrange_form:
+  paper``) or (alpha Q_J + Q_H) / (alpha + 1) (``official_v2``), pi_H's Q_H alone.
+* The multiplier: every ``lagrange_every`` environment steps alpha takes HEPO's projected Adam step
+  (step size ``lagrange_lr``) on clip(g), with g the mean task return of the episodes pi finished since the last step minus that of
+  pi_H's; where either finished none, the window runs on. Episode returns estimate J directly; the
+  critics' values would too, but they carry each agent's own entropy bonus.
+
+Records are SAC's for pi, which is the policy delivered, plus ``train/ref_task_return`` (pi_H's
+training episodes), ``train/alpha`` (the multiplier; SAC's temperature is ``train/temperature``)
+and ``train/ref_share`` (0.5: pi_H collects half the steps).
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from heurl.algos import replay_buffer as replay
+from heurl.algos.hepo import adam_alpha_step
+from heurl.algos.policy_episodes import evaluate
+from heurl.algos.records import evaluation_records
+from heurl.algos.sac import (PATH_EPISODES, Checkpoint, SACConfig, better_checkpoint, empty_replay, initial_agent,
+                             networks_for, policy, sampled_batch, transition, update)
+from heurl.envs.core import Environment, step_autoreset
+from heurl.errors import ConfigError
+from heurl.heuristics import HeuristicParams, corrupt
+from heurl.heuristics.corruption import corruption_draws
+from heurl.hyperparameters import hyperparameters, param
+
+POLICIES = 2  # pi, then pi_H; environment k follows policy k
+
+
+@hyperparameters
+class HEPOSACConfig(SACConfig):
+    lagrange_form: Literal["paper", "official_v2"] = param(
+        "paper", doc="paper: (1 + alpha) Q_J + Q_H; official_v2: alpha Q_J + Q_H (both alpha >= 0)")
+    lagrange_init: float = param(0.0, within=(0.0, None), doc="the multiplier alpha at the start")
+    lagrange_lr: float = param(0.01, within=(0.0, None), doc="Adam's step size for alpha (about its change per step)")
+    lagrange_grad_clip: float = param(1.0, within=(0.0, None), doc="clip of alpha's gradient estimate")
+    lagrange_every: int = param(1_000, within=(2, None), doc="environment steps between steps of alpha")
+
+    def check(self) -> None:
+        super().check()
+        for name in ("eval_every", "lagrange_every"):
+            if getattr(self, name) % POLICIES:
+                raise ConfigError(name, f"{getattr(self, name)} is odd, and the two environments step together",
+                                  "use an even number of environment steps")
+
+
+def stream_weights(config: HEPOSACConfig, alpha) -> jax.Array:
+    """``[policies, 2]``: each actor's weights of the task and heuristic soft Q-values, summing to 1."""
+    task = 1.0 + alpha if config.lagrange_form == "paper" else alpha
+    pi = jnp.stack([task, jnp.float32(1.0)]) / (task + 1.0)
+    return jnp.stack([pi, jnp.array([0.0, 1.0], jnp.float32)])
+
+
+class Window(NamedTuple):
+    """The task returns and the number of the episodes each policy finished since alpha last stepped."""
+
+    returns: jax.Array  # [policies]
+    episodes: jax.Array  # [policies]
+
+
+class Multiplier(NamedTuple):
+    alpha: jax.Array
+    opt_state: optax.OptState  # Adam's, as HEPO's (``hepo.adam_alpha_step``)
+
+
+def lagrange_step(config: HEPOSACConfig, multiplier: Multiplier, window: Window, due) -> tuple[Multiplier, Window]:
+    """Where ``due`` and both policies finished episodes in ``window``: alpha after its projected step on
+    J(pi) - J(pi_H), estimated by their mean episode task returns, and an empty window; else both as they are."""
+    measured = due & jnp.all(window.episodes > 0)
+    mean_return = window.returns / jnp.maximum(window.episodes, 1)
+    stepped = Multiplier(*adam_alpha_step(multiplier.alpha, multiplier.opt_state, mean_return[0] - mean_return[1],
+                                          config.lagrange_lr, config.lagrange_grad_clip))
+    keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(measured, n, o), new, old)  # noqa: E731
+    return keep(stepped, multiplier), keep(jax.tree.map(jnp.zeros_like, window), window)
+
+
+def initial_multiplier(config: HEPOSACConfig) -> Multiplier:
+    alpha = jnp.float32(config.lagrange_init)
+    return Multiplier(alpha, optax.adam(config.lagrange_lr).init(alpha))
+
+
+def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicParams,
+          key: jax.Array) -> dict[str, jax.Array]:
+    """Train pi and pi_H; return pi's evaluation, training and test records as arrays (``sac.train``'s)."""
+    nets = networks_for(env, streams=2)
+    init_key, reset_key, train_key, eval_key, test_key = jax.random.split(key, 5)
+    obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, POLICIES))
+    agents = jax.vmap(lambda k: initial_agent(config, nets, jax.tree.map(lambda x: x[0], obs), k))(
+        jax.random.split(init_key, POLICIES))
+    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
+    buffer = empty_replay(config, env, nets, jax.tree.map(lambda x: x[0], obs), jax.tree.map(lambda x: x[0], env_state))
+    period = config.lagrange_every // POLICIES  # in iterations, each a step of both environments
+
+    @jax.custom_batching.sequential_vmap  # one agent (and run) at a time, as sac.train
+    def learn(config, agent, batch, key, iteration, weights):
+        return update(config, nets, agent, batch, key, iteration, weights)
+
+    def act(agent, obs, noise):
+        return nets.sample(agent.actor, nets.features(agent.critic["encoder"], obs), noise)[0]
+
+    def env_step(carry, iteration):
+        agents, buffer, env_state, obs, episode_return, multiplier, window = carry
+        random_key, noise_key, env_key, draw_key, batch_key, update_key = jax.random.split(
+            jax.random.fold_in(train_key, iteration), 6)
+        steps = POLICIES * iteration  # environment steps before this one
+        shape = (POLICIES, *nets.action_scale.shape)
+        random_action = nets.action_bias + nets.action_scale * jax.random.uniform(random_key, shape, minval=-1.0)
+        action = jnp.where(steps < config.learning_starts, random_action,
+                           jax.vmap(act)(agents, obs, jax.random.normal(noise_key, shape)))
+        out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
+            jax.random.split(env_key, POLICIES), env_state, action)
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(corruption_draws(draw_key, (POLICIES,)), true_term, params)
+        stored = jax.vmap(lambda s, o, a, step, f: transition(config, nets, s, o, a, step, f))(
+            env_state, obs, action, out, received)
+        for k in range(POLICIES):
+            buffer = replay.insert(buffer, jax.tree.map(lambda x: x[k], stored), True)
+
+        def learned(agents):
+            batch, term = sampled_batch(config, env, heuristic, params, nets, buffer, batch_key)
+            batch = batch._replace(reward=jnp.stack([batch.reward, params.scale * term], -1))
+            return jax.vmap(learn, in_axes=(None, 0, None, 0, None, 0))(
+                config, agents, batch, jax.random.split(update_key, POLICIES), iteration,
+                stream_weights(config, multiplier.alpha))
+
+        agents = jax.lax.cond(steps > config.learning_starts, learned, lambda a: a, agents)
+
+        episode_return = episode_return + out.reward
+        done = out.terminated | out.truncated
+        window = Window(window.returns + jnp.where(done, episode_return, 0.0), window.episodes + done)
+        multiplier, window = lagrange_step(config, multiplier, window, (iteration + 1) % period == 0)
+        trace = dict(done=done, episode_return=episode_return, received=received, true_term=true_term,
+                     flipped=flipped)
+        if position is not None:
+            trace["position"] = position(out.next_state)[0]
+        carry = (agents, buffer, out.state, out.obs, jnp.where(done, 0.0, episode_return), multiplier, window)
+        return carry, trace
+
+    def train_block(carry, block):
+        *learning, best = carry
+        per_block = config.eval_every // POLICIES
+        learning, trace = jax.lax.scan(env_step, tuple(learning), block * per_block + jnp.arange(per_block))
+        agents, alpha = learning[0], learning[5].alpha
+        pi = jax.tree.map(lambda x: x[0], agents)
+        encoder = pi.critic["encoder"]
+        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, block),
+                                 policy(nets, pi.actor, encoder, 0.0), config.eval_episodes, position)
+        x = (block + 1) * config.eval_every
+        best = better_checkpoint(best, Checkpoint(totals["success"].mean(),
+                                                  (totals["task_return"] + totals["true_heuristic"]).mean(),
+                                                  x, pi.actor, encoder))
+        out = dict(totals=totals, records=block_records(trace, alpha, pi.log_alpha))
+        if position is not None:
+            out["eval_path"] = paths[:PATH_EPISODES]
+            out["train_path"] = trace["position"][-env.max_episode_steps:]
+        return (*learning, best), out
+
+    pi = jax.tree.map(lambda x: x[0], agents)
+    unevaluated = Checkpoint(jnp.float32(-1), jnp.float32(-jnp.inf), 0, pi.actor, pi.critic["encoder"])
+    window = Window(jnp.zeros(POLICIES), jnp.zeros(POLICIES, jnp.int32))
+    carry = (agents, buffer, env_state, obs, jnp.zeros(POLICIES), initial_multiplier(config), window, unevaluated)
+    blocks = config.total_timesteps // config.eval_every
+    (*_, best), out = jax.lax.scan(train_block, carry, jnp.arange(blocks))
+
+    tests, test_paths = jax.vmap(lambda stochastic, k: evaluate(
+        env, heuristic, params, k, policy(nets, best.actor, best.encoder, stochastic), config.test_episodes,
+        position))(jnp.array([1.0, 0.0]), jax.random.split(test_key))
+    records = {**evaluation_records((jnp.arange(blocks) + 1) * config.eval_every, out["totals"]),
+               **out["records"], "best/x": best.x}
+    for i, protocol in enumerate(("test_stochastic", "test_mean")):
+        records.update(evaluation_records(best.x, {k: v[i] for k, v in tests.items()}, protocol))
+        if position is not None:
+            records[f"{protocol}/path"] = test_paths[i]
+    if position is not None:
+        records.update({"eval/path": out["eval_path"], "train/path": out["train_path"]})
+    return records
+
+
+def block_records(trace: dict, alpha: jax.Array, log_temperature: jax.Array) -> dict[str, jax.Array]:
+    """What one evaluation block did: ``trace`` holds ``[steps, policies]`` arrays."""
+    finished = trace["done"].sum(0)
+    returns = jnp.where(trace["done"], trace["episode_return"], 0.0).sum(0)
+    mean_return = jnp.where(finished > 0, returns / jnp.maximum(finished, 1), jnp.nan)
+    return {
+        "train/task_return": mean_return[0],
+        "train/ref_task_return": mean_return[1],
+        "train/ref_share": jnp.float32(1.0 / POLICIES),
+        "train/received_heuristic": trace["received"].mean(),
+        "train/true_heuristic": trace["true_term"].mean(),
+        "train/flip_rate": trace["flipped"].mean(),
+        "train/episodes": finished.sum(),
+        "train/alpha": alpha,
+        "train/temperature": jnp.exp(log_temperature),
+    }
+
+
+
