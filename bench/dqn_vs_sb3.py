@@ -10,8 +10,10 @@ the mean of those steps per run. Each side runs in its own process, on one CPU t
 study worker sets it; torch with ``OMP_NUM_THREADS=1``), which reports its wall time, CPU time and
 peak resident memory (``ru_maxrss``). SB3 runs ``--sb3-runs`` runs one after another; the time of
 N runs is their mean time times N, said so in the output. Needs stable-baselines3 and torch in the
-Python that runs SB3 (``--sb3-python``, default: this one). A last row splits the N runs over one heurl
-process per core, as a study runs them.
+Python that runs SB3 (``--sb3-python``, default: this one). heurl trains the N runs in one compiled
+program as a study does (``heurl.study.execute.runs_program``): on a CPU, DQN's runs take turns in it
+(the registry's ``cpu_vmap_runs`` = 1); rows marked "vmapped" train them side by side instead, to show
+why. A last row splits the N runs over one heurl process per core, as a study runs them.
 
     python bench/dqn_vs_sb3.py --out bench/out
 """
@@ -39,13 +41,16 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def heurl_worker(runs: int, episodes: int) -> dict:
+def heurl_worker(runs: int, episodes: int, width: int) -> dict:
+    """``runs`` runs in one program, ``width`` of them side by side (0: as a study on this backend)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
 
     import heurl.envs as envs
     from heurl.algos.dqn import DQNConfig, train
+    from heurl.algos.registry import algorithm
+    from heurl.study.execute import runs_program
     from heurl.envs.frozen_lake_maps import FL_A
     from heurl.heuristics import HeuristicParams, path_shaping
 
@@ -58,7 +63,8 @@ def heurl_worker(runs: int, episodes: int) -> dict:
     stack = lambda item: jax.tree.map(lambda x: jnp.stack([x] * runs), item)  # noqa: E731
     args = (stack(config), stack(HeuristicParams(scale=1.0, gamma_shape=config.gamma, error_rate=ERROR_RATE)),
             jax.vmap(jax.random.key)(jnp.arange(runs)))
-    program = jax.jit(jax.vmap(lambda c, p, k: train(c, env, shaping, p, k)))
+    width = width or algorithm("dqn").cpu_vmap_runs or runs
+    program = runs_program(lambda c, p, k: train(c, env, shaping, p, k), width)
     start = time.perf_counter()
     compiled = program.lower(*args).compile()
     compile_s = time.perf_counter() - start
@@ -66,7 +72,7 @@ def heurl_worker(runs: int, episodes: int) -> dict:
     out = jax.block_until_ready(compiled(*args))
     train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu
     steps = np.asarray(out["train/steps"]).sum(1)
-    return dict(runs=runs, episodes=episodes, compile_s=compile_s, train_s=train_s, train_cpu_s=cpu_s,
+    return dict(runs=runs, vmap_runs=min(width, runs), episodes=episodes, compile_s=compile_s, train_s=train_s, train_cpu_s=cpu_s,
                 steps=int(steps.sum()), steps_per_run_mean=float(steps.mean()), steps_per_run_max=int(steps.max()),
                 steps_per_s=float(steps.sum() / train_s), final_success=float(np.mean(out["eval/success_rate"][:, -1])),
                 peak_rss_mib=peak_rss_mib())
@@ -133,25 +139,30 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=500, help="heurl's episodes per run (~50k steps)")
     parser.add_argument("--sb3-runs", type=int, default=3, help="SB3 runs actually trained; their mean x N")
     parser.add_argument("--scaling", default="1,15,90,360", help="heurl's run counts for the scaling table")
+    parser.add_argument("--vmapped", default="15,90", help="run counts also trained all side by side (vmap)")
     parser.add_argument("--sb3-python", default=sys.executable)
-    parser.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        side, a, b = args.worker
-        print(json.dumps(heurl_worker(int(a), int(b)) if side == "heurl" else sb3_worker(int(a), int(b))))
+        side, *numbers = args.worker
+        numbers = [int(x) for x in numbers]
+        print(json.dumps(heurl_worker(*numbers) if side == "heurl" else sb3_worker(*numbers)))
         return
     args.out.mkdir(parents=True, exist_ok=True)
 
     counts = sorted({args.runs, *map(int, args.scaling.split(","))})
-    heurl = {}
+    heurl, vmapped = {}, {}
     for n in counts:
-        heurl[n] = in_subprocess(sys.executable, "heurl", n, args.episodes)
+        heurl[n] = in_subprocess(sys.executable, "heurl", n, args.episodes, 0)
         print(f"heurl N={n}: {heurl[n]['train_s']:.1f} s + {heurl[n]['compile_s']:.1f} s compile, "
               f"{heurl[n]['steps_per_s']:,.0f} steps/s", flush=True)
+    for n in sorted({int(x) for x in args.vmapped.split(",") if x}):
+        vmapped[n] = in_subprocess(sys.executable, "heurl", n, args.episodes, n)
+        print(f"heurl N={n} vmapped: {vmapped[n]['train_s']:.1f} s, {vmapped[n]['steps_per_s']:,.0f} steps/s", flush=True)
     # The whole CPU, as a study uses it: N runs split over one single-threaded process per core.
     cores = os.cpu_count() or 1
     with concurrent.futures.ThreadPoolExecutor(cores) as pool:
-        parts = list(pool.map(lambda _: in_subprocess(sys.executable, "heurl", args.runs // cores, args.episodes),
+        parts = list(pool.map(lambda _: in_subprocess(sys.executable, "heurl", args.runs // cores, args.episodes, 0),
                               range(cores)))
     all_cores = dict(processes=cores, runs=sum(p["runs"] for p in parts), train_s=max(p["train_s"] for p in parts),
                      steps=sum(p["steps"] for p in parts), peak_rss_mib=sum(p["peak_rss_mib"] for p in parts))
@@ -167,7 +178,8 @@ def main() -> None:
         config=dict(map="FL-A", error_rate=ERROR_RATE, learning_starts=LEARNING_STARTS, buffer_size=BUFFER,
                     batch_size=BATCH, train_frequency=TRAIN_FREQUENCY, target_network_frequency=TARGET_PERIOD,
                     network=[120, 84], heurl_episodes_per_run=args.episodes, steps_per_run=steps, threads=1),
-        heurl={str(n): r for n, r in heurl.items()}, heurl_all_cores=all_cores,
+        heurl={str(n): r for n, r in heurl.items()}, heurl_vmapped={str(n): r for n, r in vmapped.items()},
+        heurl_all_cores=all_cores,
         sb3=dict(runs_trained=sb3, per_run_s=sb3_per_run_s, steps_per_s=sb3_steps_per_s,
                  n_runs_estimate_s=sb3_per_run_s * args.runs, peak_rss_mib=max(r["peak_rss_mib"] for r in sb3),
                  note=f"{args.sb3_runs} runs trained one after another; the time of {args.runs} is their mean x "
@@ -182,9 +194,10 @@ def main() -> None:
     print(f"{'':>24} {'runs':>5} {'wall s':>9} {'steps/s':>11} {'peak RSS MiB':>13}")
     print(f"{'SB3 (one at a time)':>24} {args.runs:>5} {sb3_per_run_s * args.runs:>9.1f} {sb3_steps_per_s:>11,.0f} "
           f"{result['sb3']['peak_rss_mib']:>13.0f}   ({args.sb3_runs} runs trained, x{args.runs / args.sb3_runs:g})")
-    for n, r in heurl.items():
-        print(f"{'heurl (all at once)':>24} {n:>5} {r['train_s']:>9.1f} {r['steps_per_s']:>11,.0f} "
-              f"{r['peak_rss_mib']:>13.0f}   (+{r['compile_s']:.1f} s compile)")
+    for label, rows in (("heurl (in turns)", heurl), ("heurl (vmapped)", vmapped)):
+        for n, r in rows.items():
+            print(f"{label:>24} {n:>5} {r['train_s']:>9.1f} {r['steps_per_s']:>11,.0f} "
+                  f"{r['peak_rss_mib']:>13.0f}   (+{r['compile_s']:.1f} s compile)")
     print(f"heurl on all {cores} cores / SB3 on one: {all_cores['steps_per_s'] / sb3_steps_per_s:.1f}x steps/s")
     print(f"heurl / SB3 at N={args.runs}: {ratio:.1f}x steps/s "
           f"({result['ratio_at_n']['wall_ratio_incl_compile']:.1f}x wall time including compilation)")
