@@ -47,8 +47,8 @@ critics learn returns built from its own values on all samples.
   per iteration: the max stage (pi_E collects; pi learns off-policy from pi_E's samples) and the min
   stage (pi collects; pi_E learns off-policy). The stage flips when the mean raw advantage the off-policy
   learner sees drops below the previous iteration's (cleanrl's rule); the run starts in the max stage,
-  where alpha takes a plain projected step (``projected_alpha_step``, as cleanrl's EIPO) with the descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E,
-  normalized A_J): the importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
+  where alpha takes a plain projected step (``projected_alpha_step``, as cleanrl's EIPO) with the
+  descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E, normalized A_J): the importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
 
 Choices hepo.md leaves open, and the defaults taken here:
 
@@ -68,7 +68,7 @@ Choices hepo.md leaves open, and the defaults taken here:
 * The estimate of J(pi) - J(pi_H) (HEPO): g = (mean over pi's half - mean over pi_H's half) of the
   batch-normalized task advantages, averaged over both policies' critics, computed before the update
   with the rollout-time critics (official v1; it also takes a median over the last 8 epochs, which is
-  left out here: one plain projected gradient step per iteration, as the issue asks). Episode returns
+  left out here: one projected Adam step per iteration on the fresh estimate). Episode returns
   would be the direct estimate but are too rare at these budgets (one episode in 100 steps on Frozen
   Lake); a task advantage exists for every sample.
 * alpha starts at ``alpha_init`` (None: 0 for HEPO, as both official versions; 0.5 for EIPO, its paper's).
