@@ -36,10 +36,8 @@ import optax
 
 from heurl.algos import replay_buffer as replay
 from heurl.algos.hepo import adam_alpha_step
-from heurl.algos.policy_episodes import evaluate
-from heurl.algos.records import evaluation_records
-from heurl.algos.sac import (PATH_EPISODES, Checkpoint, SACConfig, better_checkpoint, empty_replay, initial_agent,
-                             networks_for, policy, sampled_batch, transition, update)
+from heurl.algos.sac import (Checkpoint, SACConfig, empty_replay, evaluated_block, initial_agent, networks_for,
+                             run_records, sampled_batch, transition, update)
 from heurl.envs.core import Environment, step_autoreset
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
@@ -162,19 +160,10 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicP
         *learning, best = carry
         per_block = config.eval_every // POLICIES
         learning, trace = jax.lax.scan(env_step, tuple(learning), block * per_block + jnp.arange(per_block))
-        agents, alpha = learning[0], learning[5].alpha
-        pi = jax.tree.map(lambda x: x[0], agents)
-        encoder = pi.critic["encoder"]
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, block),
-                                 policy(nets, pi.actor, encoder, 0.0), config.eval_episodes, position)
-        x = (block + 1) * config.eval_every
-        best = better_checkpoint(best, Checkpoint(totals["success"].mean(),
-                                                  (totals["task_return"] + totals["true_heuristic"]).mean(),
-                                                  x, pi.actor, encoder))
-        out = dict(totals=totals, records=block_records(trace, alpha, pi.log_alpha))
-        if position is not None:
-            out["eval_path"] = paths[:PATH_EPISODES]
-            out["train_path"] = trace["position"][-env.max_episode_steps:]
+        pi = jax.tree.map(lambda x: x[0], learning[0])
+        best, out = evaluated_block(env, heuristic, params, nets, config, pi, jax.random.fold_in(eval_key, block),
+                                    (block + 1) * config.eval_every, best, trace, position)
+        out["records"] = block_records(trace, learning[5].alpha, pi.log_alpha)
         return (*learning, best), out
 
     pi = jax.tree.map(lambda x: x[0], agents)
@@ -183,19 +172,7 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicP
     carry = (agents, buffer, env_state, obs, jnp.zeros(POLICIES), initial_multiplier(config), window, unevaluated)
     blocks = config.total_timesteps // config.eval_every
     (*_, best), out = jax.lax.scan(train_block, carry, jnp.arange(blocks))
-
-    tests, test_paths = jax.vmap(lambda stochastic, k: evaluate(
-        env, heuristic, params, k, policy(nets, best.actor, best.encoder, stochastic), config.test_episodes,
-        position))(jnp.array([1.0, 0.0]), jax.random.split(test_key))
-    records = {**evaluation_records((jnp.arange(blocks) + 1) * config.eval_every, out["totals"]),
-               **out["records"], "best/x": best.x}
-    for i, protocol in enumerate(("test_stochastic", "test_mean")):
-        records.update(evaluation_records(best.x, {k: v[i] for k, v in tests.items()}, protocol))
-        if position is not None:
-            records[f"{protocol}/path"] = test_paths[i]
-    if position is not None:
-        records.update({"eval/path": out["eval_path"], "train/path": out["train_path"]})
-    return records
+    return run_records(env, heuristic, params, nets, config, best, out, test_key, position)
 
 
 def block_records(trace: dict, alpha: jax.Array, log_temperature: jax.Array) -> dict[str, jax.Array]:

@@ -438,28 +438,43 @@ def train(config: SACConfig, env: Environment, heuristic, params: HeuristicParam
         steps = block * config.eval_every + jnp.arange(config.eval_every)
         learning, trace = jax.lax.scan(env_step, tuple(learning), steps)
         agent = learning[0]
-        encoder = agent.critic["encoder"]
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, block),
-                                 policy(nets, agent.actor, encoder, 0.0), config.eval_episodes, position)
-        x = (block + 1) * config.eval_every
-        best = better_checkpoint(best, Checkpoint(totals["success"].mean(),
-                                                  (totals["task_return"] + totals["true_heuristic"]).mean(),
-                                                  x, agent.actor, encoder))
-        out = dict(totals=totals, records=block_records(trace, agent.log_alpha))
-        if position is not None:
-            out["eval_path"] = paths[:PATH_EPISODES]
-            out["train_path"] = trace["position"][-env.max_episode_steps:]
+        best, out = evaluated_block(env, heuristic, params, nets, config, agent, jax.random.fold_in(eval_key, block),
+                                    (block + 1) * config.eval_every, best, trace, position)
+        out["records"] = block_records(trace, agent.log_alpha)
         return (*learning, best), out
 
     unevaluated = Checkpoint(jnp.float32(-1), jnp.float32(-jnp.inf), 0, agent.actor, agent.critic["encoder"])
     carry = (agent, buffer, env_state, obs, jnp.float32(0.0), unevaluated)
     blocks = config.total_timesteps // config.eval_every
     (*_, best), out = jax.lax.scan(train_block, carry, jnp.arange(blocks))
+    return run_records(env, heuristic, params, nets, config, best, out, test_key, position)
 
+
+def evaluated_block(env, heuristic, params, nets: Networks, config: SACConfig, agent: AgentState, key, x,
+                    best: Checkpoint, trace: dict, position) -> tuple[Checkpoint, dict]:
+    """The mean action's evaluation after a block of training: the best checkpoint so far, and the
+    block's outputs (``totals``, and paths where there are positions)."""
+    encoder = agent.critic["encoder"]
+    totals, paths = evaluate(env, heuristic, params, key, policy(nets, agent.actor, encoder, 0.0),
+                             config.eval_episodes, position)
+    best = better_checkpoint(best, Checkpoint(totals["success"].mean(),
+                                              (totals["task_return"] + totals["true_heuristic"]).mean(),
+                                              x, agent.actor, encoder))
+    out = dict(totals=totals)
+    if position is not None:
+        out["eval_path"] = paths[:PATH_EPISODES]
+        out["train_path"] = trace["position"][-env.max_episode_steps:]
+    return best, out
+
+
+def run_records(env, heuristic, params, nets: Networks, config: SACConfig, best: Checkpoint, out: dict, key,
+                position) -> dict[str, jax.Array]:
+    """The run's records from its blocks' outputs (``out``, stacked) and the best checkpoint's tests."""
     # Both test protocols in one vmapped call: the mean action is the sample at zero noise.
     tests, test_paths = jax.vmap(lambda stochastic, k: evaluate(
         env, heuristic, params, k, policy(nets, best.actor, best.encoder, stochastic), config.test_episodes,
-        position))(jnp.array([1.0, 0.0]), jax.random.split(test_key))
+        position))(jnp.array([1.0, 0.0]), jax.random.split(key))
+    blocks = config.total_timesteps // config.eval_every
     records = {
         **evaluation_records((jnp.arange(blocks) + 1) * config.eval_every, out["totals"]),
         **out["records"],
