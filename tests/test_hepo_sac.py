@@ -69,3 +69,20 @@ def test_both_agents_learn_deterministically_and_records_have_the_multiplier():
     # 50-step episodes in 75 steps of each environment per block: both policies finish at least one
     assert np.all(np.isfinite(first["train/task_return"])) and np.all(np.isfinite(first["train/ref_task_return"]))
     assert first["eval/path"].shape == (2, 3, 51, 2)
+
+
+@pytest.mark.slow
+def test_pi_learns_pendulum_from_the_task_reward_that_pi_h_never_sees():
+    """With no heuristic, H is 0: pi must learn Pendulum from J (SAC's -250 within 10k steps of its own
+    environment, as tests/test_sac_learnability.py) while pi_H, blind to J, stays near a random policy."""
+    from heurl.heuristics.registry import NoHeuristic
+
+    env = envs.make("Gymnax", id="Pendulum-v1")
+    config = HEPOSACConfig(total_timesteps=20_000, buffer_size=20_000, learning_starts=2_000, eval_every=4_000,
+                           lagrange_every=2_000)
+    keys = jax.random.split(jax.random.key(0), 2)
+    out = jax.device_get(jax.jit(jax.vmap(lambda k: hepo_sac.train(
+        config, env, NoHeuristic().build(env, {}), HeuristicParams(scale=0.0), k)))(keys))
+    assert np.all(out["eval/task_return"][:, -2:] >= -250), out["eval/task_return"]
+    assert np.all(out["train/ref_task_return"][:, -1] < -700), out["train/ref_task_return"]
+    assert np.all(out["train/alpha"][:, -1] == 0.0)  # once pi leads pi_H the constraint stops binding
