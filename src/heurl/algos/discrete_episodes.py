@@ -12,11 +12,27 @@ import jax.numpy as jnp
 
 from heurl.algos.records import evaluation_records, route_share
 from heurl.envs.core import Environment
+from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.heuristics.shaping import PotentialShaping
+from heurl.hyperparameters import hyperparameters, param
 
 POLICY_DRAWS = 2  # uniforms per step: explore test and random action; greedy tie-break
+
+
+@hyperparameters
+class EpisodeBudget:
+    """The budget of a learner that counts episodes, as the paper's Q-learning and DQN runs do."""
+
+    episodes: int = param(10_000, within=(1, None), doc="training episodes")
+    eval_every: int = param(1_000, within=(1, None), doc="episodes between greedy evaluations")
+    eval_episodes: int = param(15, within=(1, None), doc="episodes per evaluation")
+
+    def check(self) -> None:
+        if self.episodes % self.eval_every:
+            raise ConfigError("eval_every", f"{self.eval_every} does not divide episodes = {self.episodes}",
+                              "evaluate at a divisor of the episode count")
 
 
 def uniform_index(u: jax.Array, n) -> jax.Array:

@@ -47,8 +47,8 @@ from flax import struct
 from jax.custom_batching import custom_vmap
 
 from heurl.algos import policy_episodes
-from heurl.algos.discrete_episodes import (POLICY_DRAWS, epsilon_greedy_action, episode_records, greedy_action,
-                                          linear_schedule, play_episode)
+from heurl.algos.discrete_episodes import (POLICY_DRAWS, EpisodeBudget, epsilon_greedy_action, episode_records,
+                                          greedy_action, linear_schedule, play_episode)
 from heurl.algos.replay_buffer import ReplayBuffer, empty_buffer, insert, sample
 from heurl.envs.core import Discrete, Environment
 from heurl.errors import ConfigError
@@ -61,7 +61,7 @@ HIDDEN = (120, 84)  # CleanRL's layer widths
 
 
 @hyperparameters
-class DQNConfig:
+class DQNConfig(EpisodeBudget):
     learning_rate: float = param(2.5e-4, within=(0.0, None), doc="Adam step size")
     gamma: float = param(0.99, within=(0.0, 1.0), doc="discount")
     tau: float = param(1.0, within=(0.0, 1.0), doc="target update rate; 1 copies the network")
@@ -78,15 +78,10 @@ class DQNConfig:
                                         doc="fraction of the episodes over which epsilon falls linearly")
     learning_starts: int = param(10_000, within=(0, None), doc="steps before the first gradient step")
     train_frequency: int = param(10, within=(1, None), doc="steps per gradient step")
-    episodes: int = param(10_000, within=(1, None), doc="training episodes")
-    eval_every: int = param(1_000, within=(1, None), doc="episodes between greedy evaluations")
-    eval_episodes: int = param(15, within=(1, None), doc="episodes per evaluation")
     heuristic_at: Literal["collect", "replay"] = param("collect")
 
     def check(self) -> None:
-        if self.episodes % self.eval_every:
-            raise ConfigError("eval_every", f"{self.eval_every} does not divide episodes = {self.episodes}",
-                              "evaluate at a divisor of the episode count")
+        super().check()
         if self.target_network_frequency % self.train_frequency:
             raise ConfigError("target_network_frequency",
                               f"{self.target_network_frequency} is not a multiple of train_frequency = "

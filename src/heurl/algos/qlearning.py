@@ -18,17 +18,16 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
-from heurl.algos.discrete_episodes import (epsilon_greedy_action, episode_records, greedy_action, linear_schedule,
-                                          play_episode)
+from heurl.algos.discrete_episodes import (EpisodeBudget, epsilon_greedy_action, episode_records, greedy_action,
+                                          linear_schedule, play_episode)
 from heurl.envs.core import Environment
-from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams
 from heurl.heuristics.shaping import PotentialShaping
 from heurl.hyperparameters import hyperparameters, param
 
 
 @hyperparameters
-class QLearningConfig:
+class QLearningConfig(EpisodeBudget):
     alpha: float = param(0.02, within=(0.0, 1.0), doc="learning rate")
     gamma: float = param(0.99, within=(0.0, 1.0), doc="discount")
     epsilon_start: float = param(0.1, within=(0.0, 1.0), doc="exploration rate in the first episode")
@@ -36,17 +35,9 @@ class QLearningConfig:
     exploration_fraction: float = param(0.5, within=(0.0, 1.0),
                                         doc="fraction of the episodes over which epsilon falls linearly")
     initial_q: float = param(0.0, doc="initial value of every table entry")
-    episodes: int = param(10_000, within=(1, None), doc="training episodes")
-    eval_every: int = param(1_000, within=(1, None), doc="episodes between greedy evaluations")
-    eval_episodes: int = param(15, within=(1, None), doc="episodes per evaluation")
     # A table uses each heuristic term once, at the update of the transition that produced it, so
     # recomputing it "at replay" draws the same kind of fresh corruption: both settings train alike.
     heuristic_at: Literal["collect", "replay"] = param("collect")
-
-    def check(self) -> None:
-        if self.episodes % self.eval_every:
-            raise ConfigError("eval_every", f"{self.eval_every} does not divide episodes = {self.episodes}",
-                              "evaluate at a divisor of the episode count")
 
 
 def linear_epsilon(config: QLearningConfig, episode: jax.Array) -> jax.Array:
