@@ -49,8 +49,7 @@ def heurl_worker(runs: int, episodes: int, width: int) -> dict:
 
     import heurl.envs as envs
     from heurl.algos.dqn import DQNConfig, train
-    from heurl.algos.registry import algorithm
-    from heurl.study.execute import runs_program
+    from heurl.study.execute import runs_program, vmap_width
     from heurl.envs.frozen_lake_maps import FL_A
     from heurl.heuristics import HeuristicParams, path_shaping
 
@@ -63,7 +62,7 @@ def heurl_worker(runs: int, episodes: int, width: int) -> dict:
     stack = lambda item: jax.tree.map(lambda x: jnp.stack([x] * runs), item)  # noqa: E731
     args = (stack(config), stack(HeuristicParams(scale=1.0, gamma_shape=config.gamma, error_rate=ERROR_RATE)),
             jax.vmap(jax.random.key)(jnp.arange(runs)))
-    width = width or algorithm("dqn").cpu_vmap_runs or runs
+    width = vmap_width("dqn", width, runs)
     program = runs_program(lambda c, p, k: train(c, env, shaping, p, k), width)
     start = time.perf_counter()
     compiled = program.lower(*args).compile()
@@ -72,7 +71,7 @@ def heurl_worker(runs: int, episodes: int, width: int) -> dict:
     out = jax.block_until_ready(compiled(*args))
     train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu
     steps = np.asarray(out["train/steps"]).sum(1)
-    return dict(runs=runs, vmap_runs=min(width, runs), episodes=episodes, compile_s=compile_s, train_s=train_s, train_cpu_s=cpu_s,
+    return dict(runs=runs, vmap_runs=width, episodes=episodes, compile_s=compile_s, train_s=train_s, train_cpu_s=cpu_s,
                 steps=int(steps.sum()), steps_per_run_mean=float(steps.mean()), steps_per_run_max=int(steps.max()),
                 steps_per_s=float(steps.sum() / train_s), final_success=float(np.mean(out["eval/success_rate"][:, -1])),
                 peak_rss_mib=peak_rss_mib())
@@ -158,7 +157,8 @@ def main() -> None:
               f"{heurl[n]['steps_per_s']:,.0f} steps/s", flush=True)
     for n in sorted({int(x) for x in args.vmapped.split(",") if x}):
         vmapped[n] = in_subprocess(sys.executable, "heurl", n, args.episodes, n)
-        print(f"heurl N={n} vmapped: {vmapped[n]['train_s']:.1f} s, {vmapped[n]['steps_per_s']:,.0f} steps/s", flush=True)
+        print(f"heurl N={n} vmapped: {vmapped[n]['train_s']:.1f} s, {vmapped[n]['steps_per_s']:,.0f} steps/s",
+              flush=True)
     # The whole CPU, as a study uses it: N runs split over one single-threaded process per core.
     cores = os.cpu_count() or 1
     with concurrent.futures.ThreadPoolExecutor(cores) as pool:

@@ -60,10 +60,12 @@ def _stack(items):
     return jax.tree.map(lambda *xs: np.stack(xs), *items)
 
 
-def vmap_width(chunk: Chunk) -> int:
-    """How many of ``chunk``'s runs its program trains side by side."""
-    width = chunk.vmap_runs or (algorithm(chunk.algorithm).cpu_vmap_runs if jax.default_backend() == "cpu" else 0)
-    return min(width or chunk.batch, chunk.batch)
+def vmap_width(algorithm_name: str, requested: int, runs: int) -> int:
+    """How many of ``runs`` runs one program trains side by side: ``requested``, or with 0 the
+    algorithm's choice on this backend (``Algorithm.cpu_vmap_runs`` on a CPU, all of them elsewhere)."""
+    cpu = jax.default_backend() == "cpu"
+    width = requested or (algorithm(algorithm_name).cpu_vmap_runs if cpu else 0)
+    return min(width or runs, runs)
 
 
 def runs_program(train: Callable, width: int) -> Callable:
@@ -80,7 +82,7 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
     params = _stack([r.heuristic_params for r in padded])
     keys = jax.vmap(jax.random.key)(np.array([r.seed for r in padded], dtype=np.uint32))
 
-    width = vmap_width(chunk)
+    width = vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch)
     shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env), repr(chunk.heuristic),
                  chunk.batch, width)
     start = time.perf_counter()
