@@ -68,7 +68,9 @@ def test_mixed_advantages_are_convex_combinations():
 
 
 def test_alpha_moves_against_the_sign_of_the_gap_and_stays_non_negative():
-    step = lambda alpha, gap: float(hepo.projected_alpha_step(jnp.float32(alpha), jnp.float32(gap), 0.1, 1.0))  # noqa: E731
+    def step(alpha, gap):
+        return float(hepo.projected_alpha_step(jnp.float32(alpha), jnp.float32(gap), 0.1, 1.0))
+
     # pi behind pi_H (gap J(pi) - J(pi_H) < 0): alpha rises, by at most lr * clip
     assert step(0.2, -5.0) == pytest.approx(0.3)
     # pi ahead: alpha falls, but never below 0

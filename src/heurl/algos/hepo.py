@@ -10,8 +10,8 @@ Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks
 Adam, normalization) with two values, one per reward stream: stream 0 (the task value) and stream 1
 (the heuristic value), two heads of its critic MLP (the HEPO code's default keeps both heads on one
 trunk; ``separate_critics`` gives each its own MLP, its ``separate: True``, at 1.5x the network cost).
-"Critic" below means the value head of one stream. A method fixes the two streams, which policies there are, which of them
-collects which environments, and how each weighs the two streams' advantages:
+"Critic" below means the value head of one stream. A method fixes the two streams, which policies
+there are, which of them collects which environments, and how each weighs the two streams' advantages:
 
 ===========  ============================  ============  ======================  =====================
 method       stream 0 / stream 1           policies      pi's weights (0, 1)     reference's weights
@@ -48,7 +48,8 @@ critics learn returns built from its own values on all samples.
   stage (pi collects; pi_E learns off-policy). The stage flips when the mean raw advantage the off-policy
   learner sees drops below the previous iteration's (cleanrl's rule); the run starts in the max stage,
   where alpha takes a plain projected step (``projected_alpha_step``, as cleanrl's EIPO) with the
-  descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E, normalized A_J): the importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
+  descent sign on g = E_{pi_E}[rho * A_J^{pi_E}] (rho = pi_new / pi_E, normalized A_J): the
+  importance-sampled estimate of J(pi) - J(pi_E), not the official code's sign.
 
 Choices hepo.md leaves open, and the defaults taken here:
 
@@ -545,4 +546,5 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
 
     records = runner.records
     out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes, position)}
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes,
+                                        position)}

@@ -17,9 +17,10 @@ corrupted term):
   the weighted reward; pi's actor maximizes ((1 + alpha) Q_J + Q_H) / (2 + alpha) (``lagrange_form:
   paper``) or (alpha Q_J + Q_H) / (alpha + 1) (``official_v2``), pi_H's Q_H alone.
 * The multiplier: every ``lagrange_every`` environment steps alpha takes HEPO's projected Adam step
-  (step size ``lagrange_lr``) on clip(g), with g the mean task return of the episodes pi finished since the last step minus that of
-  pi_H's; where either finished none, the window runs on. Episode returns estimate J directly; the
-  critics' values would too, but they carry each agent's own entropy bonus.
+  (step size ``lagrange_lr``) on clip(g), with g the mean task return of the episodes pi finished
+  since the last step minus that of pi_H's; where either finished none, the window runs on. Episode
+  returns estimate J directly; the critics' values would too, but they carry each agent's own entropy
+  bonus.
 
 Records are SAC's for pi, which is the policy delivered, plus ``train/ref_task_return`` (pi_H's
 training episodes), ``train/alpha`` (the multiplier; SAC's temperature is ``train/temperature``)
@@ -191,6 +192,3 @@ def block_records(trace: dict, alpha: jax.Array, log_temperature: jax.Array) -> 
         "train/alpha": alpha,
         "train/temperature": jnp.exp(log_temperature),
     }
-
-
-

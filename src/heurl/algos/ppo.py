@@ -568,7 +568,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
     records = runner.records
     out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes, position)}
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes,
+                                        position)}
 
 
 def final_test_records(env, heuristic, params, key, policy, best: Checkpoint, episodes: int, position) -> dict:
