@@ -125,7 +125,9 @@ def test_same_config_and_seed_give_identical_results(tmp_path):
 
 
 def test_kill_9_mid_study_then_rerun_loses_and_duplicates_nothing(tmp_path):
-    study = tiny_study(tmp_path, seeds=4)  # 12 runs
+    # 12 runs, each long enough (~0.5 s) that the 50 ms poll below sees the study mid-way on a quiet machine
+    changes = dict(seeds=4, algorithms=[dict(name="qlearning", hyperparameters=dict(episodes=5000, alpha=0.1))])
+    study = tiny_study(tmp_path, **changes)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "heurl.cli", "study", "run", str(study), "--out", str(out),
            "--workers", "1", "--chunk-runs", "1", "--no-progress"]
@@ -143,7 +145,7 @@ def test_kill_9_mid_study_then_rerun_loses_and_duplicates_nothing(tmp_path):
     assert done.returncode == 0, done.stderr
     assert f"{12 - len(before)} runs trained, {len(before)} already stored" in done.stdout
     after = chunk_run_ids(out)
-    planned = {r.run_id for r in plan_runs(parse_study({**TINY, "seeds": 4}))}
+    planned = {r.run_id for r in plan_runs(parse_study({**TINY, **changes}))}
     assert len(after) == len(set(after)) == 12 and set(after) == planned
     assert not list((out / "runs").glob(".tmp-*"))
     # what was stored before the kill is untouched, and the resumed runs equal an uninterrupted study
