@@ -58,7 +58,9 @@ def test_defaults_change_on_a_gpu_machine():
     assert devices.default_workers(0, 16) == 16 and devices.default_workers(0, None) == 1
     assert devices.default_workers(4, 64) == 4  # one per device, not one per core
     assert devices.default_chunk_runs(2) > devices.default_chunk_runs(0)
-    assert devices.worker_environments(2, []) == [dict(XLA_FLAGS=devices.CPU_XLA_FLAGS)] * 2
+    assert devices.worker_environments(2, []) == [dict(PJRT_NPROC="1")] * 2  # conftest, as heurl, sets 1
+    assert devices.cpu_worker_environment({}) == dict(PJRT_NPROC="1")
+    assert devices.cpu_worker_environment(dict(PJRT_NPROC="4")) == dict(PJRT_NPROC="4")
     with pytest.raises(ValueError):
         devices.memory_fraction(0)
 

@@ -146,7 +146,7 @@ def test_a_chunk_asks_for_one_cpu_or_one_gpu_and_only_dead_workers_are_retried()
     cpu = RayCluster(gpus=0, retries=3).task_options()
     assert (cpu["num_cpus"], cpu["max_retries"], cpu["retry_exceptions"]) == (1, 3, False)
     assert "num_gpus" not in cpu and "max_calls" not in cpu  # CPU workers keep their compiled programs
-    assert cpu["runtime_env"]["env_vars"]["XLA_FLAGS"] == devices.CPU_XLA_FLAGS
+    assert cpu["runtime_env"]["env_vars"] == dict(PJRT_NPROC="1")  # a remote node gets the driver's thread count
     gpu = RayCluster(gpus=4, retries=5).task_options()
     assert (gpu["num_gpus"], gpu["max_calls"], gpu["max_retries"]) == (1, 1, 5)
     assert gpu["runtime_env"]["env_vars"] == dict(XLA_PYTHON_CLIENT_PREALLOCATE="true",

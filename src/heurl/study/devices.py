@@ -24,8 +24,10 @@ GPU_MEMORY_SHARE = 0.9
 GPU_CHUNK_RUNS = 256  # most runs per compiled batch on a GPU, where a chunk's runs are all vmapped
 CPU_CHUNK_RUNS = 64
 CUDA_PLUGINS = ("jax-cuda12-plugin", "jax-cuda13-plugin")
-# One XLA thread per worker on a CPU: the workers, not XLA, spread the work over the cores.
-CPU_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+# XLA's CPU client sizes its thread pools from this variable, else from the cores the process may use,
+# and SAC's 256-wide matrix products are split over those threads: their float sums, hence a run's bits,
+# change with the thread count. (``--xla_cpu_multi_thread_eigen=false`` no longer limits them.)
+XLA_CPU_THREADS = "PJRT_NPROC"
 NVIDIA_DEVICES = Path("/proc/driver/nvidia/gpus")
 
 
@@ -93,9 +95,15 @@ def worker_environments(workers: int, gpus: Sequence[str]) -> list[dict[str, str
     """The environment variables that bind each of ``workers`` worker processes to its device."""
     devices = device_assignment(workers, gpus)
     if not gpus:
-        return [dict(XLA_FLAGS=CPU_XLA_FLAGS) for _ in devices]
+        return [cpu_worker_environment() for _ in devices]
     sharing = {device: devices.count(device) for device in devices}
     return [gpu_worker_environment(device, sharing[device]) for device in devices]
+
+
+def cpu_worker_environment(environ: Mapping[str, str] = os.environ) -> dict[str, str]:
+    """The XLA thread count of this process (``heurl`` sets one unless told otherwise), for a worker
+    that does not inherit this process's environment (a Ray task on another node)."""
+    return {XLA_CPU_THREADS: environ.get(XLA_CPU_THREADS, "1")}
 
 
 def gpu_worker_environment(device: str | None, workers_on_device: int) -> dict[str, str]:

@@ -31,7 +31,7 @@ from heurl.algos.trained_policy import split_outputs
 from heurl.hyperparameters import static_part
 from heurl.study import progress
 from heurl.study.config import heuristic_for
-from heurl.study.devices import binding_queue
+from heurl.study.devices import XLA_CPU_THREADS, binding_queue
 from heurl.study.plan import Chunk
 from heurl.study.policies import TrainedRun
 from heurl.study.pool_worker import worker_started
@@ -55,7 +55,7 @@ def provenance() -> dict:
     return dict(versions=versions, hardware=dict(
         machine=platform.machine(), processor=_cpu_model(), cpu_count=os.cpu_count(), system=platform.system(),
         node=platform.node(), jax_backend=jax.default_backend(), device=device.device_kind,
-        simd=_simd_features()))
+        simd=_simd_features(), xla_cpu_threads=os.environ.get(XLA_CPU_THREADS)))
 
 
 def _cpu_model() -> str:
@@ -135,20 +135,6 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
     return results
 
 
-@contextlib.contextmanager
-def _single_threaded_xla_for_children():
-    """One XLA thread per worker process: the pool, not XLA, spreads work over the cores."""
-    before = os.environ.get("XLA_FLAGS")
-    os.environ["XLA_FLAGS"] = f"{before or ''} --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop("XLA_FLAGS", None)
-        else:
-            os.environ["XLA_FLAGS"] = before
-
-
 def _forward(reports, on_progress: Callable[[str, float], None]) -> None:
     with contextlib.suppress(queue.Empty):
         while True:
@@ -173,7 +159,7 @@ def run_chunks(chunks: Iterable[Chunk], workers: int, on_done: Callable[[Chunk, 
     reports = None if on_progress is None else context.Queue()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=worker_started,
                                initargs=(os.getpid(), reports, binding_queue(workers, gpus, context)))
-    with _single_threaded_xla_for_children(), pool:
+    with pool:  # its workers inherit this process's XLA thread count
         pending = {pool.submit(train_chunk, chunk): chunk for chunk in chunks}
         try:
             while pending:

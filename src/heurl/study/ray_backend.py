@@ -59,7 +59,7 @@ class RayCluster:
             # a fresh worker process per chunk: JAX stays on the GPU it started on, Ray's next task may not
             resources = dict(num_cpus=1, num_gpus=1, max_calls=1)
         else:
-            env = dict(XLA_FLAGS=devices.CPU_XLA_FLAGS)
+            env = devices.cpu_worker_environment()
             resources = dict(num_cpus=1)
         # a worker that dies is retried; an exception is not: the same program would raise it again
         return dict(**resources, max_retries=self.retries, retry_exceptions=False,
