@@ -12,6 +12,7 @@ from gymnasium.wrappers.utils import RunningMeanStd as GymRunningMeanStd
 
 import heurl.envs as envs
 from heurl.algos import normalization, ppo
+from heurl.algos.ppo_skeleton import evaluation_iterations
 from heurl.algos.ppo import PPOConfig
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
@@ -176,9 +177,9 @@ def test_observation_normalization_matches_gymnasium_normalize_observation():
 
 def test_evaluations_follow_the_first_iteration_reaching_each_multiple_of_eval_every():
     config = PPOConfig(total_timesteps=20480, num_steps=2048, eval_every=5000)  # CleanRL's rollout size
-    np.testing.assert_array_equal(ppo.evaluation_iterations(config), [3, 5, 8, 10])  # 6144, 10240, 16384, 20480
-    np.testing.assert_array_equal(ppo.evaluation_iterations(PPOConfig(total_timesteps=4000, num_steps=1000,
-                                                                      eval_every=1000)), [1, 2, 3, 4])
+    np.testing.assert_array_equal(evaluation_iterations(config), [3, 5, 8, 10])  # 6144, 10240, 16384, 20480
+    np.testing.assert_array_equal(evaluation_iterations(PPOConfig(total_timesteps=4000, num_steps=1000,
+                                                                  eval_every=1000)), [1, 2, 3, 4])
 
 
 def test_config_checks_minibatches_and_the_budget():

@@ -111,9 +111,10 @@ from heurl.algos.normalization import (normalized, observation_step, return_stat
                                        scaled_rewards, updated)
 from heurl.algos.policy_episodes import evaluate
 from heurl.algos.trained_policy import policy_outputs
-from heurl.algos.ppo import (PATH_EPISODES, Agent, Checkpoint, PPOConfig, action_distribution, clipped_surrogate_loss,
-                             evaluation_iterations, gae_advantages, next_state_values, final_test_records, value_loss,
-                             vector_of, with_vector, with_vector_observations)
+from heurl.algos.ppo import (Agent, PPOConfig, action_distribution, clipped_surrogate_loss, gae_advantages,
+                             next_state_values, value_loss, with_vector_observations)
+from heurl.algos.ppo_skeleton import (PATH_EPISODES, Checkpoint, evaluation_iterations, final_test_records,
+                                      vector_of, with_vector)
 from heurl.algos.records import evaluation_records
 from heurl.envs.core import Environment, step_autoreset
 from heurl.errors import ConfigError

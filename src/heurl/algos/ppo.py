@@ -38,7 +38,9 @@ Every ``eval_every`` environment steps (after the first iteration that reaches e
 mean action plays ``eval_episodes`` episodes; the parameters with the best evaluation (success
 rate, ties broken by the error-free shaped return) are kept and, after training, play
 ``test_episodes`` episodes with the stochastic policy and as many with the mean action (the
-paper's Fig. 7). CleanRL's ``target_kl`` early stop (off by default there) is not implemented.
+paper's Fig. 7). CleanRL's ``target_kl`` early stop (off by default there) is not implemented. That
+schedule, what the networks see, the optimizer, the records and the outputs are ``ppo_skeleton``'s,
+which HEPO's trainer shares.
 """
 
 from __future__ import annotations
@@ -52,20 +54,19 @@ import numpy as np
 import optax
 
 from heurl.algos.networks import DrQEncoder, orthogonal
-from heurl.algos.normalization import (RunningMeanStd, normalized, observation_step, return_stats,
-                                       running_mean_std, scaled_rewards, updated)
+from heurl.algos.normalization import RunningMeanStd, return_stats, scaled_rewards
 from heurl.algos.policy_episodes import evaluate
-from heurl.algos.trained_policy import policy_outputs
-from heurl.algos.records import evaluation_records
+from heurl.algos.ppo_skeleton import (LOSS_NAMES, PATH_EPISODES, Block, Checkpoint, acting_policy,
+                                      after_evaluation, annealed_adam, best_checkpoint, block_averages,
+                                      empty_block, episode_task_returns, evaluation_schedule,
+                                      final_test_records, first_obs_stats, no_checkpoint, path_position,
+                                      prepared, prepared_step, record_buffers, trained_outputs)
 from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_autoreset
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
-
-PATH_EPISODES = 3  # evaluation episodes per checkpoint whose paths are kept
 
 
 @hyperparameters
@@ -109,13 +110,6 @@ class PPOConfig:
         if self.num_iterations * self.batch_size < self.eval_every:
             raise ConfigError("total_timesteps", f"{self.total_timesteps} steps allow no evaluation every "
                               f"{self.eval_every}", "train for at least eval_every steps")
-
-
-def evaluation_iterations(config: PPOConfig) -> np.ndarray:
-    """Iterations (1-based) after which an evaluation runs: the first to reach each multiple of eval_every."""
-    steps = np.arange(1, config.num_iterations + 1) * config.batch_size
-    reached = steps // config.eval_every > (steps - config.batch_size) // config.eval_every
-    return np.flatnonzero(reached) + 1
 
 
 # --- The pieces HEPO reuses: advantages and losses, as pure functions ---------------------------------
@@ -317,14 +311,6 @@ class Agent(nn.Module):
         return mean, log_std, value
 
 
-def vector_of(obs):
-    return obs.vector if isinstance(obs, MapObservation) else obs
-
-
-def with_vector(obs, vector):
-    return obs._replace(vector=vector) if isinstance(obs, MapObservation) else vector
-
-
 # --- Training ----------------------------------------------------------------------------------------
 
 class Transition(NamedTuple):
@@ -341,28 +327,6 @@ class Transition(NamedTuple):
     final_value: jax.Array  # value of the true next observation, for bootstrapping truncations
 
 
-class Checkpoint(NamedTuple):
-    agent: dict
-    obs_stats: RunningMeanStd
-    success: jax.Array
-    shaped_return: jax.Array
-    x: jax.Array
-
-
-class Block(NamedTuple):
-    """Training sums since the last evaluation."""
-
-    finished_task_return: jax.Array
-    episodes: jax.Array
-    steps: jax.Array
-    learner_reward: jax.Array
-    received_heuristic: jax.Array
-    true_heuristic: jax.Array
-    flips: jax.Array
-    updates: jax.Array
-    losses: dict
-
-
 class Runner(NamedTuple):
     agent: dict
     opt_state: optax.OptState
@@ -377,9 +341,6 @@ class Runner(NamedTuple):
     records: dict  # [checkpoints, ...] buffers filled at each evaluation
 
 
-LOSS_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
-
-
 def learner_rewards(task_reward, received_heuristic, params: HeuristicParams) -> jax.Array:
     """r' = r + scale * F': the only place where the task reward and the heuristic term meet."""
     return task_reward + params.scale * received_heuristic
@@ -390,44 +351,18 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
     """Train one agent; return its evaluation, training and test records as arrays, and its final and best
     policies with their observation statistics (``trained_policy.policy_outputs``)."""
     num_envs, num_steps = config.num_envs, config.num_steps
-    eval_at = evaluation_iterations(config)
-    is_evaluation = np.zeros(config.num_iterations, bool)
-    is_evaluation[eval_at - 1] = True
-    checkpoint_of = jnp.asarray(np.cumsum(is_evaluation) - 1)
-    is_evaluation = jnp.asarray(is_evaluation)
+    schedule = evaluation_schedule(config)
     env = with_vector_observations(env)
     distribution = action_distribution(env.action_space)
     agent = Agent(distribution.num_outputs, distribution.discrete)
+    policy = acting_policy(config, agent, distribution)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
 
-    def with_clipped_vector(obs, vector):
-        return with_vector(obs, jnp.clip(vector, -config.clip_obs, config.clip_obs))
-
-    def prepared(obs_stats, obs):
-        """What the networks see: the vector part normalized and clipped (if norm_obs)."""
-        return with_clipped_vector(obs, normalized(obs_stats, vector_of(obs))) if config.norm_obs else obs
-
-    def policy(agent_params, obs_stats, deterministic):
-        """The mean action where ``deterministic`` (which may be traced), else a sample."""
-        def act(key, obs):
-            head, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
-            action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
-            return distribution.executed(action)
-        return act
-
     raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
-    obs_stats = updated(running_mean_std(vector_of(raw_obs).shape[1:]), vector_of(raw_obs))
-    agent_params = agent.init(init_key, jax.tree.map(lambda x: x[0], prepared(obs_stats, raw_obs)))
-
-    updates_per_iteration = config.update_epochs * config.num_minibatches
-
-    def learning_rate(count):
-        if not config.anneal_lr:
-            return config.learning_rate
-        return config.learning_rate * (1.0 - (count // updates_per_iteration) / config.num_iterations)
-
-    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(learning_rate, eps=1e-5))
+    position = path_position(env_state)
+    obs_stats = first_obs_stats(raw_obs)
+    agent_params = agent.init(init_key, jax.tree.map(lambda x: x[0], prepared(config, obs_stats, raw_obs)))
+    optimizer = annealed_adam(config)
 
     def env_step(carry, xs):
         agent_params, env_state, obs, obs_stats, episode_task_return = carry
@@ -440,11 +375,7 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
         received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
         done = out.terminated | out.truncated
-        final_obs, next_obs = out.next_obs, out.obs
-        if config.norm_obs:
-            obs_stats, final_vector, next_vector = observation_step(obs_stats, vector_of(final_obs),
-                                                                    vector_of(next_obs), done)
-            final_obs, next_obs = with_clipped_vector(final_obs, final_vector), with_clipped_vector(next_obs, next_vector)
+        obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_value = agent.apply(agent_params, final_obs)[2]
         episode_task_return = episode_task_return + out.reward
         transition = Transition(obs, action, distribution.log_prob(head, log_std, action), value, out.reward, received,
@@ -505,7 +436,7 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
         block = runner.block
         block = Block(
-            finished_task_return=block.finished_task_return + finished_return.sum(),
+            finished_return=block.finished_return + finished_return.sum(),
             episodes=block.episodes + rollout.done.sum(),
             steps=block.steps + config.batch_size,
             learner_reward=block.learner_reward + raw_rewards.sum(),
@@ -519,84 +450,33 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
             recent_path = jnp.concatenate([recent_path, path.astype(recent_path.dtype)])[-env.max_episode_steps:]
         runner = Runner(agent_params, opt_state, env_state, obs, obs_stats, ret_stats, episode_task_return,
                         recent_path, block, runner.best, runner.records)
-        runner = jax.lax.cond(is_evaluation[i], evaluation, lambda r, i: r, runner, i)
+        runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block())
         return runner, None
 
     def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
         """This checkpoint's records, and the best checkpoint so far."""
-        k = checkpoint_of[i]
         x = (i + 1) * config.batch_size
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
+        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, schedule.checkpoint_of[i]),
                                  policy(runner.agent, runner.obs_stats, deterministic=True),
                                  config.eval_episodes, position)
-        success = totals["success"].mean()
-        shaped_return = (totals["task_return"] + totals["true_heuristic"]).mean()
-        best = runner.best
-        better = (success > best.success) | ((success == best.success) & (shaped_return > best.shaped_return))
-        best = jax.tree.map(lambda new, old: jnp.where(better, new, old),
-                            Checkpoint(runner.agent, runner.obs_stats, success, shaped_return, x), best)
+        best = best_checkpoint(runner.best, runner.agent, runner.obs_stats, totals, x)
         block = runner.block
-        entries = {"x": x, "totals": totals, **block_records(block)}
+        entries = {"x": x, "totals": totals, "train/task_return": episode_task_returns(block),
+                   **block_averages(block)}
         if position is not None:
             entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
             entries["train/path"] = runner.recent_path
         return entries, best
 
-    def evaluation(runner: Runner, i):
-        entries, best = evaluated(runner, i)
-        progress.advance(config.batch_size * jnp.diff(jnp.asarray(eval_at), prepend=0)[checkpoint_of[i]])
-        records = jax.tree.map(lambda buffer, entry: buffer.at[checkpoint_of[i]].set(entry), runner.records, entries)
-        return runner._replace(best=best, records=records, block=empty_block())
-
-    def block_records(block: Block) -> dict:
-        steps = block.steps.astype(jnp.float32)
-        return {
-            "train/task_return": jnp.where(block.episodes > 0, block.finished_task_return / block.episodes, jnp.nan),
-            "train/episodes": block.episodes,
-            "train/learner_reward": block.learner_reward / steps,
-            "train/received_heuristic": block.received_heuristic / steps,
-            "train/true_heuristic": block.true_heuristic / steps,
-            "train/flip_rate": block.flips / steps,
-            **{f"losses/{k}": v / block.updates for k, v in block.losses.items()},
-        }
-
-    def empty_block() -> Block:
-        zero = jnp.float32(0.0)
-        return Block(zero, jnp.int32(0), jnp.int32(0), zero, zero, zero, jnp.int32(0), jnp.int32(0),
-                     {k: zero for k in LOSS_NAMES})
-
-    first_obs = prepared(obs_stats, raw_obs)
+    first_obs = prepared(config, obs_stats, raw_obs)
     recent_path = None if position is None else jnp.zeros((env.max_episode_steps, 2), jnp.float16)
-    best = Checkpoint(agent_params, obs_stats, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
     runner = Runner(agent_params, optimizer.init(agent_params), env_state, first_obs, obs_stats,
-                    return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block(), best, {})
-    entry_shapes = jax.eval_shape(lambda r: evaluated(r, 0)[0], runner)
-    runner = runner._replace(records=jax.tree.map(
-        lambda s: jnp.zeros((len(eval_at), *s.shape), s.dtype), entry_shapes))
+                    return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block(),
+                    no_checkpoint(agent_params, obs_stats), {})
+    runner = runner._replace(records=record_buffers(evaluated, runner, schedule))
     runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
 
-    records = runner.records
-    out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    out.update(policy_outputs(dict(agent=runner.agent, obs_stats=runner.obs_stats),
-                              config.num_iterations * config.batch_size,
-                              dict(agent=runner.best.agent, obs_stats=runner.best.obs_stats), runner.best.x,
-                              eval_key))
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes,
-                                        position)}
+    out = trained_outputs(config, runner.records, runner.agent, runner.obs_stats, runner.best, eval_key)
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best,
+                                        config.test_episodes, position)}
 
-
-def final_test_records(env, heuristic, params, key, policy, best: Checkpoint, episodes: int, position) -> dict:
-    """The best checkpoint's test episodes, stochastic and mean action (the paper's Fig. 7), paths included.
-
-    ``policy(agent, obs_stats, deterministic)`` is the trainer's acting function."""
-    # both test protocols in one vmapped call: one copy of the episode loop to compile instead of two
-    protocols = ("test_stochastic", "test_mean")
-    totals, paths = jax.vmap(lambda deterministic, k: evaluate(
-        env, heuristic, params, k, policy(best.agent, best.obs_stats, deterministic), episodes, position))(
-        jnp.array([False, True]), jax.random.split(key, len(protocols)))
-    out = {}
-    for i, prefix in enumerate(protocols):
-        out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
-        if position is not None:
-            out[f"{prefix}/path"] = paths[i].astype(jnp.float16)
-    return out

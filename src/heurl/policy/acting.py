@@ -17,7 +17,8 @@ import jax.numpy as jnp
 
 from heurl.algos import dqn, ppo, sac
 from heurl.algos.discrete_episodes import greedy_action
-from heurl.algos.normalization import RunningMeanStd, normalized
+from heurl.algos.normalization import RunningMeanStd
+from heurl.algos.ppo_skeleton import prepared
 from heurl.envs.core import Discrete, Environment
 from heurl.errors import ConfigError
 
@@ -50,10 +51,7 @@ def ppo_agent(config, env, params, critics: int = 1) -> Acting:
     stats = RunningMeanStd(**params["obs_stats"])
 
     def act(key, obs):
-        if config.norm_obs:
-            vector = jnp.clip(normalized(stats, ppo.vector_of(obs)), -config.clip_obs, config.clip_obs)
-            obs = ppo.with_vector(obs, vector)
-        head, log_std, _ = agent.apply(params["agent"], obs)
+        head, log_std, _ = agent.apply(params["agent"], prepared(config, stats, obs))
         return distribution.executed(distribution.mode(head, log_std))
     return Acting(env, act)
 
