@@ -7,11 +7,12 @@ at the same time. Its Lagrangian (1 + alpha) J(pi) + H(pi) - alpha J(pi_H) gives
 (1 + alpha) A_J + A_H and alpha the gradient J(pi) - J(pi_H).
 
 Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks, GAE, clipped losses,
-Adam, normalization) with two values, one per reward stream: stream 0 (the task value) and stream 1
-(the heuristic value), two heads of its critic MLP (the HEPO code's default keeps both heads on one
-trunk; ``separate_critics`` gives each its own MLP, its ``separate: True``, at 1.5x the network cost).
-"Critic" below means the value head of one stream. A method fixes the two streams, which policies
-there are, which of them collects which environments, and how each weighs the two streams' advantages:
+Adam, normalization; the run around them is ``ppo_skeleton``'s, as PPO's) with two values, one per
+reward stream: stream 0 (the task value) and stream 1 (the heuristic value), two heads of its critic
+MLP (the HEPO code's default keeps both heads on one trunk; ``separate_critics`` gives each its own
+MLP, its ``separate: True``, at 1.5x the network cost). "Critic" below means the value head of one
+stream. A method fixes the two streams, which policies there are, which of them collects which
+environments, and how each weighs the two streams' advantages:
 
 ===========  ============================  ============  ======================  =====================
 method       stream 0 / stream 1           policies      pi's weights (0, 1)     reference's weights
@@ -104,29 +105,26 @@ from typing import Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
-from heurl.algos.normalization import (normalized, observation_step, return_stats, running_mean_std,
-                                       scaled_rewards, updated)
+from heurl.algos.normalization import return_stats, scaled_rewards
 from heurl.algos.policy_episodes import evaluate
-from heurl.algos.trained_policy import policy_outputs
 from heurl.algos.ppo import (Agent, PPOConfig, action_distribution, clipped_surrogate_loss, gae_advantages,
                              next_state_values, value_loss, with_vector_observations)
-from heurl.algos.ppo_skeleton import (PATH_EPISODES, Checkpoint, evaluation_iterations, final_test_records,
-                                      vector_of, with_vector)
-from heurl.algos.records import evaluation_records
+from heurl.algos.ppo_skeleton import (LOSS_NAMES, PATH_EPISODES, Block, Checkpoint, acting_policy,
+                                      after_evaluation, annealed_adam, best_checkpoint, block_averages,
+                                      empty_block, episode_task_returns, evaluation_schedule,
+                                      final_test_records, first_obs_stats, no_checkpoint, path_position,
+                                      prepared, prepared_step, record_buffers, trained_outputs)
 from heurl.envs.core import Environment, step_autoreset
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
 
 Method = Literal["j_only", "h_only", "j_plus_h", "pbrs", "hurl", "eipo", "hepo", "hepo_pbrs"]
 TWO_POLICIES = ("eipo", "hepo", "hepo_pbrs")
 WITH_ALPHA = TWO_POLICIES
-LOSS_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
 MAX_STAGE, MIN_STAGE = 1, 0  # EIPO: the policy that collects (1: the reference pi_E, 0: pi)
 
 
@@ -318,20 +316,6 @@ class Transition(NamedTuple):
     final_values: jax.Array  # [policies, envs, 2]: values of the true next observation
 
 
-class Block(NamedTuple):
-    """Training sums since the last evaluation."""
-
-    finished_return: jax.Array  # [policies]
-    episodes: jax.Array  # [policies]
-    steps: jax.Array  # [policies]
-    learner_reward: jax.Array
-    received_heuristic: jax.Array
-    true_heuristic: jax.Array
-    flips: jax.Array
-    updates: jax.Array
-    losses: dict
-
-
 class Runner(NamedTuple):
     agents: dict  # [policies, ...]
     opt_states: optax.OptState  # [policies, ...]
@@ -345,8 +329,8 @@ class Runner(NamedTuple):
     alpha_opt: optax.OptState  # HEPO: Adam's state for alpha
     stage: jax.Array  # EIPO: which policy collects; else unused
     stage_score: jax.Array  # EIPO: the stage objective's mean raw U in the stage's previous iteration
-    block: Block
-    best: Checkpoint
+    block: Block  # finished_return, episodes and steps: [policies]
+    best: Checkpoint  # of pi
     records: dict
 
 
@@ -355,28 +339,12 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
     """Train pi (and its reference); return pi's evaluation, training and test records as arrays."""
     num_envs, num_steps, policies = config.num_envs, config.num_steps, config.num_policies
     method = config.method
-    eval_at = evaluation_iterations(config)
-    is_evaluation = np.zeros(config.num_iterations, bool)
-    is_evaluation[eval_at - 1] = True
-    checkpoint_of = jnp.asarray(np.cumsum(is_evaluation) - 1)
-    is_evaluation = jnp.asarray(is_evaluation)
+    schedule = evaluation_schedule(config)
     env = with_vector_observations(env)
     distribution = action_distribution(env.action_space)
     agent = Agent(distribution.num_outputs, distribution.discrete, critics=2, separate_critics=config.separate_critics)
+    policy = acting_policy(config, agent, distribution)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
-
-    def with_clipped_vector(obs, vector):
-        return with_vector(obs, jnp.clip(vector, -config.clip_obs, config.clip_obs))
-
-    def prepared(obs_stats, obs):
-        return with_clipped_vector(obs, normalized(obs_stats, vector_of(obs))) if config.norm_obs else obs
-
-    def policy(agent_params, obs_stats, deterministic):
-        def act(key, obs):
-            head, log_std, _ = agent.apply(agent_params, prepared(obs_stats, obs))
-            action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
-            return distribution.executed(action)
-        return act
 
     # PBRS and HuRL read a potential heuristic's Phi; the others, and other heuristics, its term
     potential = getattr(heuristic, "potential", None) if method in ("pbrs", "hepo_pbrs", "hurl") else None
@@ -392,19 +360,11 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         return jnp.zeros(num_envs, jnp.int32)
 
     raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
-    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
-    obs_stats = updated(running_mean_std(vector_of(raw_obs).shape[1:]), vector_of(raw_obs))
-    one_obs = jax.tree.map(lambda x: x[0], prepared(obs_stats, raw_obs))
+    position = path_position(env_state)
+    obs_stats = first_obs_stats(raw_obs)
+    one_obs = jax.tree.map(lambda x: x[0], prepared(config, obs_stats, raw_obs))
     agent_params = jax.vmap(agent.init, in_axes=(0, None))(jax.random.split(init_key, policies), one_obs)
-
-    updates_per_iteration = config.update_epochs * config.num_minibatches
-
-    def learning_rate(count):
-        if not config.anneal_lr:
-            return config.learning_rate
-        return config.learning_rate * (1.0 - (count // updates_per_iteration) / config.num_iterations)
-
-    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(learning_rate, eps=1e-5))
+    optimizer = annealed_adam(config)
 
     def env_step(carry, xs):
         agents, env_state, obs, obs_stats, episode_task_return, behaviour = carry
@@ -424,11 +384,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
                 lambda s, s2, t: potential_guidance(method, potential, s, s2, t, config.gamma))(
                     env_state, out.next_state, out.terminated), params)[0]
         done = out.terminated | out.truncated
-        final_obs, next_obs = out.next_obs, out.obs
-        if config.norm_obs:
-            obs_stats, final_vector, next_vector = observation_step(obs_stats, vector_of(final_obs),
-                                                                    vector_of(next_obs), done)
-            final_obs, next_obs = with_clipped_vector(final_obs, final_vector), with_clipped_vector(next_obs, next_vector)
+        obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_values = apply_all(agents, final_obs)[2]
         episode_task_return = episode_task_return + out.reward
         transition = Transition(obs, action, log_probs[behaviour, env_index], values, out.reward, received, guidance,
@@ -554,73 +510,44 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
                         previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best, runner.records)
-        runner = jax.lax.cond(is_evaluation[i], evaluation, lambda r, i: r, runner, i)
+        runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block((policies,)))
         return runner, None
 
     def pi_of(agents):
         return jax.tree.map(lambda x: x[0], agents)
 
     def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
-        k = checkpoint_of[i]
-        x = (i + 1) * config.batch_size
+        k, x = schedule.checkpoint_of[i], (i + 1) * config.batch_size
         pi = pi_of(runner.agents)
         totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
                                  policy(pi, runner.obs_stats, deterministic=True), config.eval_episodes, position)
-        success = totals["success"].mean()
-        shaped_return = (totals["task_return"] + totals["true_heuristic"]).mean()
-        best = runner.best
-        better = (success > best.success) | ((success == best.success) & (shaped_return > best.shaped_return))
-        best = jax.tree.map(lambda new, old: jnp.where(better, new, old),
-                            Checkpoint(pi, runner.obs_stats, success, shaped_return, x), best)
+        best = best_checkpoint(runner.best, pi, runner.obs_stats, totals, x)
         entries = {"x": x, "totals": totals, **block_records(runner.block, runner.alpha)}
         if position is not None:
             entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
         return entries, best
 
-    def evaluation(runner: Runner, i):
-        entries, best = evaluated(runner, i)
-        progress.advance(config.batch_size * jnp.diff(jnp.asarray(eval_at), prepend=0)[checkpoint_of[i]])
-        records = jax.tree.map(lambda buffer, entry: buffer.at[checkpoint_of[i]].set(entry), runner.records, entries)
-        return runner._replace(best=best, records=records, block=empty_block())
-
     def block_records(block: Block, alpha) -> dict:
-        steps = block.steps.sum().astype(jnp.float32)
-        returns = jnp.where(block.episodes > 0, block.finished_return / jnp.maximum(block.episodes, 1), jnp.nan)
+        returns = episode_task_returns(block)
         return {
             "train/task_return": returns[0],
             "train/ref_task_return": returns[1] if policies > 1 else jnp.float32(jnp.nan),
-            "train/ref_share": block.steps[1:].sum() / steps,
+            "train/ref_share": block.steps[1:].sum() / block.steps.sum().astype(jnp.float32),
             "train/alpha": alpha if method in WITH_ALPHA else jnp.float32(jnp.nan),
-            "train/episodes": block.episodes.sum(),
-            "train/learner_reward": block.learner_reward / steps,
-            "train/received_heuristic": block.received_heuristic / steps,
-            "train/true_heuristic": block.true_heuristic / steps,
-            "train/flip_rate": block.flips / steps,
-            **{f"losses/{k}": v / block.updates for k, v in block.losses.items()},
+            **block_averages(block),
         }
 
-    def empty_block() -> Block:
-        zero = jnp.float32(0.0)
-        return Block(jnp.zeros(policies), jnp.zeros(policies, jnp.int32), jnp.zeros(policies, jnp.int32), zero,
-                     zero, zero, jnp.int32(0), jnp.int32(0), {k: zero for k in LOSS_NAMES})
-
-    first_obs = prepared(obs_stats, raw_obs)
-    best = Checkpoint(pi_of(agent_params), obs_stats, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
+    first_obs = prepared(config, obs_stats, raw_obs)
     runner = Runner(agent_params, jax.vmap(optimizer.init)(agent_params), env_state, first_obs, obs_stats,
                     (return_stats(num_envs), return_stats(num_envs)), jnp.zeros(num_envs, jnp.float32),
                     jnp.zeros(num_envs, jnp.float32), jnp.float32(config.initial_alpha),
                     optax.adam(config.alpha_lr).init(jnp.float32(config.initial_alpha)), jnp.int32(MAX_STAGE),
-                    jnp.float32(-jnp.inf), empty_block(), best, {})
-    entry_shapes = jax.eval_shape(lambda r: evaluated(r, 0)[0], runner)
-    runner = runner._replace(records=jax.tree.map(
-        lambda s: jnp.zeros((len(eval_at), *s.shape), s.dtype), entry_shapes))
+                    jnp.float32(-jnp.inf), empty_block((policies,)),
+                    no_checkpoint(pi_of(agent_params), obs_stats), {})
+    runner = runner._replace(records=record_buffers(evaluated, runner, schedule))
     runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
 
-    records = runner.records
-    out = {**evaluation_records(records.pop("x"), records.pop("totals")), **records, "best/x": runner.best.x}
-    out.update(policy_outputs(dict(agent=pi_of(runner.agents), obs_stats=runner.obs_stats),
-                              config.num_iterations * config.batch_size,
-                              dict(agent=runner.best.agent, obs_stats=runner.best.obs_stats), runner.best.x,
-                              eval_key))
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best, config.test_episodes,
-                                        position)}
+    pi = pi_of(runner.agents)
+    out = trained_outputs(config, runner.records, pi, runner.obs_stats, runner.best, eval_key)
+    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best,
+                                        config.test_episodes, position)}

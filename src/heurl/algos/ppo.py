@@ -455,8 +455,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
     def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
         """This checkpoint's records, and the best checkpoint so far."""
-        x = (i + 1) * config.batch_size
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, schedule.checkpoint_of[i]),
+        k, x = schedule.checkpoint_of[i], (i + 1) * config.batch_size
+        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
                                  policy(runner.agent, runner.obs_stats, deterministic=True),
                                  config.eval_episodes, position)
         best = best_checkpoint(runner.best, runner.agent, runner.obs_stats, totals, x)
