@@ -111,7 +111,7 @@ from heurl.algos.normalization import return_stats, scaled_rewards
 from heurl.algos.policy_episodes import evaluate
 from heurl.algos.ppo import (Agent, PPOConfig, action_distribution, clipped_surrogate_loss, gae_advantages,
                              next_state_values, value_loss, with_vector_observations)
-from heurl.algos.ppo_skeleton import (LOSS_NAMES, PATH_EPISODES, Block, Checkpoint, acting_policy,
+from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
                                       after_evaluation, annealed_adam, best_checkpoint, block_averages,
                                       empty_block, episode_task_returns, evaluation_schedule,
                                       final_test_records, first_obs_stats, no_checkpoint, path_position,
@@ -496,17 +496,10 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
 
         ended = rollout.done
         by_policy = jax.nn.one_hot(behaviour, policies, dtype=jnp.float32).T  # [policies, envs]
-        block = runner.block
-        block = Block(
-            finished_return=block.finished_return + (finished_return.sum(0) * by_policy).sum(-1),
-            episodes=block.episodes + (ended.sum(0) * by_policy).sum(-1).astype(jnp.int32),
-            steps=block.steps + (num_steps * by_policy).sum(-1).astype(jnp.int32),
-            learner_reward=block.learner_reward + (rollout.task_reward + h).sum(),
-            received_heuristic=block.received_heuristic + rollout.received_heuristic.sum(),
-            true_heuristic=block.true_heuristic + rollout.true_heuristic.sum(),
-            flips=block.flips + rollout.flipped.sum(),
-            updates=block.updates + 1,
-            losses={k: block.losses[k] + losses[k][:, :, 0].mean() for k in LOSS_NAMES})
+        block = accumulated(runner.block, (finished_return.sum(0) * by_policy).sum(-1),
+                            (ended.sum(0) * by_policy).sum(-1).astype(jnp.int32),
+                            (num_steps * by_policy).sum(-1).astype(jnp.int32), rollout.task_reward + h,
+                            rollout, {k: v[:, :, 0] for k, v in losses.items()})  # records follow pi
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
                         previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best, runner.records)

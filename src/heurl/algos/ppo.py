@@ -56,7 +56,7 @@ import optax
 from heurl.algos.networks import DrQEncoder, orthogonal
 from heurl.algos.normalization import RunningMeanStd, return_stats, scaled_rewards
 from heurl.algos.policy_episodes import evaluate
-from heurl.algos.ppo_skeleton import (LOSS_NAMES, PATH_EPISODES, Block, Checkpoint, acting_policy,
+from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
                                       after_evaluation, annealed_adam, best_checkpoint, block_averages,
                                       empty_block, episode_task_returns, evaluation_schedule,
                                       final_test_records, first_obs_stats, no_checkpoint, path_position,
@@ -434,17 +434,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         (agent_params, opt_state), losses = jax.lax.scan(lambda c, k: epoch(c, k, batch),
                                                          (runner.agent, runner.opt_state), epoch_keys)
 
-        block = runner.block
-        block = Block(
-            finished_return=block.finished_return + finished_return.sum(),
-            episodes=block.episodes + rollout.done.sum(),
-            steps=block.steps + config.batch_size,
-            learner_reward=block.learner_reward + raw_rewards.sum(),
-            received_heuristic=block.received_heuristic + rollout.received_heuristic.sum(),
-            true_heuristic=block.true_heuristic + rollout.true_heuristic.sum(),
-            flips=block.flips + rollout.flipped.sum(),
-            updates=block.updates + 1,
-            losses={k: block.losses[k] + losses[k].mean() for k in LOSS_NAMES})
+        block = accumulated(runner.block, finished_return.sum(), rollout.done.sum(), config.batch_size,
+                            raw_rewards, rollout, losses)
         recent_path = runner.recent_path
         if position is not None:
             recent_path = jnp.concatenate([recent_path, path.astype(recent_path.dtype)])[-env.max_episode_steps:]

@@ -147,6 +147,23 @@ def empty_block(policies_shape: tuple = ()) -> Block:
                  {k: zero for k in LOSS_NAMES})
 
 
+def accumulated(block: Block, finished_return, episodes, steps, learner_rewards, rollout,
+                losses: dict) -> Block:
+    """``block`` after one more iteration: per policy, the task return of the episodes it finished, their
+    number and its steps; the rollout's learner rewards, heuristic terms and flips summed; the mean of
+    each of ``losses`` (over its epochs and minibatches)."""
+    return Block(
+        finished_return=block.finished_return + finished_return,
+        episodes=block.episodes + episodes,
+        steps=block.steps + steps,
+        learner_reward=block.learner_reward + learner_rewards.sum(),
+        received_heuristic=block.received_heuristic + rollout.received_heuristic.sum(),
+        true_heuristic=block.true_heuristic + rollout.true_heuristic.sum(),
+        flips=block.flips + rollout.flipped.sum(),
+        updates=block.updates + 1,
+        losses={k: block.losses[k] + losses[k].mean() for k in LOSS_NAMES})
+
+
 def episode_task_returns(block: Block) -> jax.Array:
     """Each policy's mean task return of its finished episodes; NaN where it finished none."""
     return jnp.where(block.episodes > 0, block.finished_return / jnp.maximum(block.episodes, 1), jnp.nan)
