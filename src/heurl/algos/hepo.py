@@ -133,7 +133,8 @@ class HEPOConfig(PPOConfig):
     method: Method = param("hepo", doc="what the policies learn from; see the module's table")
     heuristic_weight: float = param(1.0, within=(0.0, None), doc="lambda of j_plus_h: A_J + lambda A_H")
     separate_critics: bool = param(
-        False, doc="a critic MLP per value (the HEPO code's separate); False: both values are heads of one critic")
+        False, doc="a critic MLP per value (the HEPO code's separate); False: both values are heads of "
+                   "one critic")
     alpha_form: Literal["paper", "official_v2"] = param(
         "paper", doc="paper: (1 + alpha) A_J + A_H; official_v2: alpha A_J + A_H (both alpha >= 0)")
     alpha_init: float | None = param(None, within=(0.0, None), doc="None: 0 for HEPO, 0.5 for EIPO")
@@ -146,10 +147,12 @@ class HEPOConfig(PPOConfig):
     def check(self) -> None:
         super().check()
         if self.method in ("hepo", "hepo_pbrs") and self.num_envs % 2:
-            raise ConfigError("num_envs", f"{self.method} splits the environments in halves, {self.num_envs} is odd",
+            raise ConfigError("num_envs",
+                              f"{self.method} splits the environments in halves, {self.num_envs} is odd",
                               "use an even number of environments")
         if self.hurl_horizon <= 0.0:
-            raise ConfigError("hurl_horizon", "must be positive", "e.g. 0.5: lambda reaches 1 at half the run")
+            raise ConfigError("hurl_horizon", "must be positive",
+                              "e.g. 0.5: lambda reaches 1 at half the run")
 
     @property
     def num_policies(self) -> int:
@@ -240,7 +243,8 @@ def eipo_switch(stage, stage_score, objective, alpha, improvement, lr, grad_clip
     (the mean raw U) fell below ``stage_score``, the stage's previous iteration's (-inf: none yet); alpha
     takes its projected step on ``improvement`` (an estimate of J(pi) - J(pi_E)) only as a max stage ends."""
     switch = objective < stage_score
-    alpha = jnp.where(switch & (stage == MAX_STAGE), projected_alpha_step(alpha, improvement, lr, grad_clip), alpha)
+    alpha = jnp.where(switch & (stage == MAX_STAGE),
+                      projected_alpha_step(alpha, improvement, lr, grad_clip), alpha)
     return jnp.where(switch, 1 - stage, stage), jnp.where(switch, -jnp.inf, objective), alpha
 
 
@@ -284,7 +288,8 @@ def half_gap(task_advantages, behaviour) -> jax.Array:
     """HEPO's estimate of J(pi) - J(pi_H): ``task_advantages`` ``[policies, steps, envs]``, batch-normalized
     with each policy's critics; the mean over pi's environments minus that over pi_H's, averaged."""
     own = (behaviour == 0).astype(jnp.float32)
-    mean_over = lambda mask: jnp.sum(task_advantages * mask, axis=(1, 2)) / (mask.sum() * task_advantages.shape[1])  # noqa: E731
+    mean_over = lambda mask: jnp.sum(task_advantages * mask, axis=(1, 2)) / (  # noqa: E731
+        mask.sum() * task_advantages.shape[1])
     return jnp.mean(mean_over(own) - mean_over(1.0 - own))
 
 
@@ -342,9 +347,11 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
     schedule = evaluation_schedule(config)
     env = with_vector_observations(env)
     distribution = action_distribution(env.action_space)
-    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2, separate_critics=config.separate_critics)
+    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2,
+                  separate_critics=config.separate_critics)
     policy = acting_policy(config, agent, distribution)
-    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
+    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(
+        key, 7)
 
     # PBRS and HuRL read a potential heuristic's Phi; the others, and other heuristics, its term
     potential = getattr(heuristic, "potential", None) if method in ("pbrs", "hepo_pbrs", "hurl") else None
@@ -376,7 +383,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         log_probs = jax.vmap(distribution.log_prob, in_axes=(0, 0, None))(heads, log_stds, action)
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state,
+                                                              out.terminated)
         received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
         guidance = received
         if potential is not None:
@@ -387,8 +395,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_values = apply_all(agents, final_obs)[2]
         episode_task_return = episode_task_return + out.reward
-        transition = Transition(obs, action, log_probs[behaviour, env_index], values, out.reward, received, guidance,
-                                true_term, flipped, out.terminated, done, final_values)
+        transition = Transition(obs, action, log_probs[behaviour, env_index], values, out.reward, received,
+                                guidance, true_term, flipped, out.terminated, done, final_values)
         carry = (agents, out.state, next_obs, obs_stats, jnp.where(done, 0.0, episode_task_return), behaviour)
         return carry, (transition, jnp.where(done, episode_task_return, 0.0))
 
@@ -399,7 +407,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         head, log_std, values = agent.apply(agent_params, obs)
         log_ratio = distribution.log_prob(head, log_std, action) - behaviour_log_prob
         ratio = jnp.exp(log_ratio)
-        pg_loss = clipped_surrogate_loss(ratio, mixed_advantages(weights, stream_advantages), config.clip_coef)
+        pg_loss = clipped_surrogate_loss(ratio, mixed_advantages(weights, stream_advantages),
+                                         config.clip_coef)
         clip = config.clip_coef if config.clip_vloss else None
         v_loss = value_loss(values[:, 0], old_values[:, 0], returns[:, 0], clip) + value_loss(
             values[:, 1], old_values[:, 1], returns[:, 1], clip)
@@ -418,7 +427,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         agents, opt_states = carry
         shared, own = batch[:4], batch[4:]  # samples are shared; values and returns are each policy's
         agents, opt_states, losses = jax.vmap(
-            lambda p, o, own_part, w: one_policy_update(p, o, (*shared, *own_part), w))(agents, opt_states, own, weights)
+            lambda p, o, own_part, w: one_policy_update(p, o, (*shared, *own_part), w))(
+                agents, opt_states, own, weights)
         return (agents, opt_states), losses
 
     def epoch(carry, epoch_key, batch, weights):
@@ -434,8 +444,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         step_keys = jax.random.split(jax.random.fold_in(rollout_key, i), num_steps)
         draws = corruption_draws(jax.random.fold_in(corruption_key, i), (num_steps, num_envs))
         (_, env_state, obs, obs_stats, episode_task_return, _), (rollout, finished_return) = jax.lax.scan(
-            env_step, (runner.agents, runner.env_state, runner.obs, runner.obs_stats, runner.episode_task_return,
-                       behaviour), (step_keys, draws))
+            env_step, (runner.agents, runner.env_state, runner.obs, runner.obs_stats,
+                       runner.episode_task_return, behaviour), (step_keys, draws))
 
         # the two reward streams, each normalized on its own
         h = params.scale * rollout.received_heuristic
@@ -444,11 +454,12 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         lam = hurl_lambda(config, i) if method == "hurl" else jnp.float32(1.0)
         discount = lam * config.gamma  # HuRL discounts with lambda gamma; every other method with gamma
         guidance = None if potential is None else params.scale * rollout.received_guidance
-        raw_streams = reward_streams(method, rollout.task_reward, h, previous_h, terminated, config.gamma, lam,
-                                     guidance)
+        raw_streams = reward_streams(method, rollout.task_reward, h, previous_h, terminated, config.gamma,
+                                     lam, guidance)
         streams, ret_stats = raw_streams, runner.return_stats
         if config.norm_reward:
-            scaled = [scaled_rewards(ret_stats[k], raw_streams[..., k], rollout.terminated, discount) for k in range(2)]
+            scaled = [scaled_rewards(ret_stats[k], raw_streams[..., k], rollout.terminated, discount)
+                      for k in range(2)]
             ret_stats = tuple(s for s, _ in scaled)
             streams = jnp.clip(jnp.stack([x for _, x in scaled], -1), -config.clip_reward, config.clip_reward)
 
@@ -470,8 +481,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         # every sample carries its behaviour policy's advantages
         behaviour_advantages = behaviours_part(normalized_advantages, behaviour)
         if method == "eipo":
-            behaviour_advantages, stage_objective = eipo_advantages(runner.stage, runner.alpha, advantages, streams,
-                                                                    config.norm_adv)
+            behaviour_advantages, stage_objective = eipo_advantages(runner.stage, runner.alpha, advantages,
+                                                                    streams, config.norm_adv)
 
         weights = stream_weights(config, runner.alpha)
         flat = lambda x: x.reshape(config.batch_size, *x.shape[2:])  # noqa: E731
@@ -483,14 +494,17 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         (agents, opt_states), losses = jax.lax.scan(lambda c, k: epoch(c, k, batch, weights),
                                                     (runner.agents, runner.opt_states), epoch_keys)
 
-        alpha, alpha_opt, stage, stage_score = runner.alpha, runner.alpha_opt, runner.stage, runner.stage_score
+        alpha, alpha_opt, stage, stage_score = (runner.alpha, runner.alpha_opt, runner.stage,
+                                                runner.stage_score)
         if method in ("hepo", "hepo_pbrs"):
-            alpha, alpha_opt = adam_alpha_step(alpha, alpha_opt, half_gap(normalized_advantages[..., 0], behaviour),
+            alpha, alpha_opt = adam_alpha_step(alpha, alpha_opt,
+                                               half_gap(normalized_advantages[..., 0], behaviour),
                                                config.alpha_lr, config.alpha_grad_clip)
         elif method == "eipo":
             head, log_std, _ = agent.apply(jax.tree.map(lambda x: x[0], agents), batch[0])
             ratio = jnp.exp(distribution.log_prob(head, log_std, batch[1]) - batch[2])
-            improvement = jnp.mean(ratio * batch[3][:, 0])  # max stage: E_{pi_E}[rho A_E^{pi_E}] ~ J(pi) - J(pi_E)
+            # max stage: E_{pi_E}[rho A_E^{pi_E}] ~ J(pi) - J(pi_E)
+            improvement = jnp.mean(ratio * batch[3][:, 0])
             stage, stage_score, alpha = eipo_switch(stage, stage_score, stage_objective, alpha, improvement,
                                                     config.alpha_lr, config.alpha_grad_clip)
 
@@ -502,7 +516,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
                             rollout, {k: v[:, :, 0] for k, v in losses.items()})  # records follow pi
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
-                        previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best, runner.records)
+                        previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best,
+                        runner.records)
         runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block((policies,)))
         return runner, None
 
@@ -513,7 +528,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         k, x = schedule.checkpoint_of[i], (i + 1) * config.batch_size
         pi = pi_of(runner.agents)
         totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
-                                 policy(pi, runner.obs_stats, deterministic=True), config.eval_episodes, position)
+                                 policy(pi, runner.obs_stats, deterministic=True), config.eval_episodes,
+                                 position)
         best = best_checkpoint(runner.best, pi, runner.obs_stats, totals, x)
         entries = {"x": x, "totals": totals, **block_records(runner.block, runner.alpha)}
         if position is not None:

@@ -3,7 +3,8 @@ vmappable train function.
 
 Read it as CleanRL's script: ``num_envs`` environments (vmapped inside the run) take ``num_steps``
 steps with a Gaussian policy (a categorical one over logits where the action space is ``Discrete``,
-as CleanRL's ``ppo.py``; a ``Discrete`` observation, a Frozen Lake cell, is one-hot encoded); GAE turns the rollout into advantages; ``update_epochs`` passes over
+as CleanRL's ``ppo.py``; a ``Discrete`` observation, a Frozen Lake cell, is one-hot encoded); GAE turns
+the rollout into advantages; ``update_epochs`` passes over
 ``num_minibatches`` shuffled minibatches minimise the clipped surrogate, the clipped value loss and
 the entropy bonus with Adam (eps 1e-5, gradients clipped to ``max_grad_norm``, learning rate annealed
 linearly to 0 over the iterations). The whole run is a ``lax.scan`` over iterations, so a study
@@ -87,10 +88,12 @@ class PPOConfig:
     vf_coef: float = param(0.5, within=(0.0, None), doc="weight of the value loss")
     max_grad_norm: float = param(0.5, within=(0.0, None), doc="global gradient norm clip")
     norm_obs: bool = param(True, doc="Gymnasium NormalizeObservation on the vector observation")
-    norm_reward: bool = param(True, doc="Gymnasium NormalizeReward on r' (rescales the heuristic and its flips)")
+    norm_reward: bool = param(
+        True, doc="Gymnasium NormalizeReward on r' (rescales the heuristic and its flips)")
     clip_obs: float = param(10.0, within=(0.0, None), doc="clip of the normalized observation")
     clip_reward: float = param(10.0, within=(0.0, None), doc="clip of the normalized reward")
-    bootstrap_truncated: bool = param(True, doc="bootstrap truncated episodes from their true final observation")
+    bootstrap_truncated: bool = param(
+        True, doc="bootstrap truncated episodes from their true final observation")
     eval_every: int = param(5_000, within=(1, None), doc="environment steps between evaluations")
     eval_episodes: int = param(15, within=(1, None), doc="mean-action episodes per evaluation")
     test_episodes: int = param(15, within=(1, None), doc="test episodes per protocol after training")
@@ -105,7 +108,8 @@ class PPOConfig:
 
     def check(self) -> None:
         if self.batch_size % self.num_minibatches:
-            raise ConfigError("num_minibatches", f"{self.num_minibatches} does not divide num_envs * num_steps "
+            raise ConfigError("num_minibatches",
+                              f"{self.num_minibatches} does not divide num_envs * num_steps "
                               f"= {self.batch_size}", "choose a divisor of the rollout size")
         if self.num_iterations * self.batch_size < self.eval_every:
             raise ConfigError("total_timesteps", f"{self.total_timesteps} steps allow no evaluation every "
@@ -140,7 +144,8 @@ def next_state_values(values, last_value, final_values, done) -> jax.Array:
 
 def clipped_surrogate_loss(ratio, advantages, clip_coef) -> jax.Array:
     """PPO's clipped objective, negated to be minimised."""
-    return jnp.maximum(-advantages * ratio, -advantages * jnp.clip(ratio, 1.0 - clip_coef, 1.0 + clip_coef)).mean()
+    return jnp.maximum(-advantages * ratio,
+                       -advantages * jnp.clip(ratio, 1.0 - clip_coef, 1.0 + clip_coef)).mean()
 
 
 def value_loss(values, old_values, returns, clip_coef=None) -> jax.Array:
@@ -296,7 +301,8 @@ class Agent(nn.Module):
 
     @nn.compact
     def __call__(self, obs):
-        x = jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation) else obs
+        x = (jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation)
+             else obs)
         if self.critics == 1:
             value = MLP(1, 1.0, name="critic")(x)[..., 0]
         elif self.separate_critics:
@@ -356,7 +362,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
     distribution = action_distribution(env.action_space)
     agent = Agent(distribution.num_outputs, distribution.discrete)
     policy = acting_policy(config, agent, distribution)
-    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(key, 7)
+    init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(
+        key, 7)
 
     raw_obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, num_envs))
     position = path_position(env_state)
@@ -372,14 +379,15 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         action = distribution.sample(action_key, head, log_std)
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state,
+                                                              out.terminated)
         received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
         done = out.terminated | out.truncated
         obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_value = agent.apply(agent_params, final_obs)[2]
         episode_task_return = episode_task_return + out.reward
-        transition = Transition(obs, action, distribution.log_prob(head, log_std, action), value, out.reward, received,
-                                true_term, flipped, out.terminated, done, final_value)
+        transition = Transition(obs, action, distribution.log_prob(head, log_std, action), value, out.reward,
+                                received, true_term, flipped, out.terminated, done, final_value)
         trace = (transition, jnp.where(done, episode_task_return, 0.0),
                  None if position is None else position(out.next_state)[0])
         carry = (agent_params, out.state, next_obs, obs_stats, jnp.where(done, 0.0, episode_task_return))
@@ -414,7 +422,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         step_keys = jax.random.split(jax.random.fold_in(rollout_key, i), num_steps)
         draws = corruption_draws(jax.random.fold_in(corruption_key, i), (num_steps, num_envs))
         (_, env_state, obs, obs_stats, episode_task_return), (rollout, finished_return, path) = jax.lax.scan(
-            env_step, (runner.agent, runner.env_state, runner.obs, runner.obs_stats, runner.episode_task_return),
+            env_step, (runner.agent, runner.env_state, runner.obs, runner.obs_stats,
+                       runner.episode_task_return),
             (step_keys, draws))
 
         raw_rewards = learner_rewards(rollout.task_reward, rollout.received_heuristic, params)
@@ -438,7 +447,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
                             raw_rewards, rollout, losses)
         recent_path = runner.recent_path
         if position is not None:
-            recent_path = jnp.concatenate([recent_path, path.astype(recent_path.dtype)])[-env.max_episode_steps:]
+            recent_path = jnp.concatenate([recent_path,
+                                           path.astype(recent_path.dtype)])[-env.max_episode_steps:]
         runner = Runner(agent_params, opt_state, env_state, obs, obs_stats, ret_stats, episode_task_return,
                         recent_path, block, runner.best, runner.records)
         runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block())
