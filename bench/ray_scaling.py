@@ -10,9 +10,11 @@ beside the local process pool on the same machine.
 
 The study: Q-learning on FL-A with its path potential at error rate 0.2, ``--runs`` runs of
 ``--episodes`` episodes, one run per chunk, so that the chunks spread over the workers. Each worker
-compiles the one program once.
+pays a fixed cost once (its process, JAX's import, the one compile: about 8-10 s here), which a
+second node cannot halve; the default budget makes each chunk longer than that, as in a CPU-bound
+study. From the two cluster times the result also estimates both parts (``fixed_s``, ``chunk_s``).
 
-    python bench/ray_scaling.py --out bench/out [--runs 8] [--episodes 50000] [--repeats 2]
+    python bench/ray_scaling.py --out bench/out [--runs 8] [--episodes 1000000] [--repeats 2]
 """
 
 from __future__ import annotations
@@ -57,6 +59,29 @@ def timed_run(study: Path, out: Path, *options: str) -> dict:
     return dict(runs=int(trained), command_s=round(command_s, 2), study_s=float(study_s))
 
 
+def daemons_cpu_s(nodes) -> float:
+    """CPU seconds so far of the nodes' own processes (raylets, GCS, agents), not of their task workers."""
+    from heurl.study.ray_nodes import command_line, descendants
+
+    ticks = 0
+    for node in nodes:
+        for pid in [node.process.pid, *descendants(node.process.pid)]:
+            if command_line(pid).startswith("ray::train_chunk") or "ray::IDLE" in command_line(pid):
+                continue
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            ticks += int(fields[11]) + int(fields[12])  # utime, stime
+    return ticks / os.sysconf("SC_CLK_TCK")
+
+
+def cluster_run(study: Path, out: Path, nodes) -> dict:
+    before = daemons_cpu_s(nodes)
+    row = timed_run(study, out, "--backend", "ray", "--address", ADDRESS)
+    return dict(row, daemons_cpu_s=round(daemons_cpu_s(nodes) - before, 1))
+
+
 def scaling(study: Path, folder: Path, repeats: int) -> dict:
     """Inside a network namespace of its own: one worker node, then two, in turns ``repeats`` times."""
     from heurl.study.ray_nodes import head_node, wait_for_cpus, worker_node
@@ -69,13 +94,11 @@ def scaling(study: Path, folder: Path, repeats: int) -> dict:
         nodes.append(worker_node(ADDRESS, "a", folder / "worker_a.log"))
         for repeat in range(repeats):
             wait_for_cpus(ADDRESS, 1)
-            result["1_node"].append(timed_run(study, folder / f"one{repeat}", "--backend", "ray",
-                                              "--address", ADDRESS))
+            result["1_node"].append(cluster_run(study, folder / f"one{repeat}", nodes))
             second = worker_node(ADDRESS, f"b{repeat}", folder / f"worker_b{repeat}.log")
             nodes.append(second)
             wait_for_cpus(ADDRESS, 2)
-            result["2_nodes"].append(timed_run(study, folder / f"two{repeat}", "--backend", "ray",
-                                               "--address", ADDRESS))
+            result["2_nodes"].append(cluster_run(study, folder / f"two{repeat}", nodes))
             second.end()
             nodes.remove(second)
     finally:
@@ -92,7 +115,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", default="bench/out")
     parser.add_argument("--runs", type=int, default=8)
-    parser.add_argument("--episodes", type=int, default=50000)
+    parser.add_argument("--episodes", type=int, default=1_000_000)
     parser.add_argument("--repeats", type=int, default=2,
                         help="each configuration, in turns; the fastest counts")
     parser.add_argument("--inside-namespace", nargs=2, metavar=("STUDY", "FOLDER"), help=argparse.SUPPRESS)
@@ -123,6 +146,9 @@ def main() -> None:
     result["ray_overhead_command"] = round(ray["command_s"] / local["command_s"] - 1, 4)
     one, two = fastest(result["1_node"]), fastest(result["2_nodes"])
     result["speedup_two_nodes"] = round(one["study_s"] / two["study_s"], 3)
+    # one node: fixed + runs * chunk; two: fixed + runs / 2 * chunk (each node pays its fixed cost once)
+    result["chunk_s"] = round((one["study_s"] - two["study_s"]) / (args.runs / 2), 2)
+    result["fixed_s"] = round(one["study_s"] - args.runs * result["chunk_s"], 2)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "ray_scaling.json").write_text(json.dumps(result, indent=2))
