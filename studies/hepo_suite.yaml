@@ -27,7 +27,7 @@ tasks:
   - name: Ant
     env: {name: Brax, id: ant, max_episode_steps: 200}
     heuristic: {name: designed, design: progress}  # IsaacGym's Ant reward, HEPO's H for Ant
-    hyperparameters: {total_timesteps: 16384, eval_every: 4096, eval_episodes: 2, test_episodes: 2}
+    hyperparameters: {total_timesteps: 65536, eval_every: 16384, eval_episodes: 2, test_episodes: 2}  # measured: J-only and H-only beat Random here, not at 16384
 corruption:
   error_rates: [0.0]
   no_heuristic_baseline: false

@@ -129,9 +129,9 @@ tasks:
   heuristic:
     name: designed
     design: progress
-  hyperparameters:
-    total_timesteps: 16384
-    eval_every: 4096
+  hyperparameters:  # the suite's Ant budget: its references beat Random here (docs/results.md)
+    total_timesteps: 65536
+    eval_every: 16384
     eval_episodes: 2
     test_episodes: 2
 corruption:
