@@ -10,7 +10,7 @@ beside the local process pool on the same machine.
 
 The study: Q-learning on FL-A with its path potential at error rate 0.2, ``--runs`` runs of
 ``--episodes`` episodes, one run per chunk, so that the chunks spread over the workers. Each worker
-pays a fixed cost once (its process, JAX's import, the one compile: about 8-10 s here), which a
+pays a fixed cost once (its process, JAX's import, the one compile: 17-24 s in docs/benchmarks.md), which a
 second node cannot halve; the default budget makes each chunk longer than that, as in a CPU-bound
 study. From the two cluster times the result also estimates both parts (``fixed_s``, ``chunk_s``).
 
@@ -66,7 +66,8 @@ def daemons_cpu_s(nodes) -> float:
     ticks = 0
     for node in nodes:
         for pid in [node.process.pid, *descendants(node.process.pid)]:
-            if command_line(pid).startswith("ray::train_chunk") or "ray::IDLE" in command_line(pid):
+            title = command_line(pid)
+            if title.startswith("ray::train_chunk") or "ray::IDLE" in title:
                 continue
             try:
                 fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
