@@ -13,7 +13,7 @@ from heurl.algos import hepo, ppo
 from heurl.algos.hepo import HEPOConfig
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams
-from heurl.heuristics.registry import PathPotential
+from heurl.heuristics.registry import PathPotential, Region
 from heurl.parsing import parse_dataclass
 
 # --- formulas --------------------------------------------------------------------------------------------
@@ -293,6 +293,20 @@ def test_eipo_alternates_which_policy_collects(lake):
     assert share[0] == 1.0  # the max stage first: the task-only reference collects
     assert set(np.unique(share)) <= {0.0, 1.0}
     assert np.all(np.asarray(out["train/alpha"]) >= 0)
+
+
+def test_hepo_records_pis_training_path_on_point_maze():
+    """Like PPO, HEPO keeps environment 0's latest training positions at every checkpoint (pi drives it):
+    each inside an open cell of the maze, and the buffer moves on between checkpoints."""
+    env = envs.make("PointMaze", map="PM-A", max_episode_steps=40)
+    heuristic = Region().build(env, {"map": "PM-A"})
+    out = jax.jit(lambda c, p, k: hepo.train(c, env, heuristic, p, k))(TINY, PARAMS, jax.random.key(6))
+    path = np.asarray(out["train/path"], np.float32)
+    assert path.shape == (4, 40, 2)  # checkpoints, max_episode_steps, xy
+    rows, cols = np.moveaxis(np.asarray(env.cell_of(jnp.asarray(path))), -1, 0)
+    maze = np.asarray(env.maze_map, dtype=object)
+    assert np.all(maze[rows, cols] != 1), "every position lies in an open cell"
+    assert not np.array_equal(path[0], path[1])
 
 
 def test_ppo_learns_with_a_categorical_policy_on_frozen_lake(lake):

@@ -113,9 +113,10 @@ from heurl.algos.ppo import (Agent, PPOConfig, action_distribution, clipped_surr
                              next_state_values, value_loss, with_vector_observations)
 from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
                                       after_evaluation, annealed_adam, best_checkpoint, block_averages,
-                                      empty_block, episode_task_returns, evaluation_schedule,
-                                      final_test_records, first_obs_stats, no_checkpoint, path_position,
-                                      prepared, prepared_step, record_buffers, trained_outputs)
+                                      empty_block, empty_recent_path, episode_task_returns,
+                                      evaluation_schedule, final_test_records, first_obs_stats,
+                                      no_checkpoint, path_position, prepared, prepared_step, record_buffers,
+                                      trained_outputs, updated_recent_path)
 from heurl.envs.core import Environment, step_autoreset
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
@@ -329,6 +330,7 @@ class Runner(NamedTuple):
     obs_stats: object
     return_stats: tuple  # one per stream
     episode_task_return: jax.Array  # [envs]
+    recent_path: jax.Array | None  # [max_episode_steps, 2]: env 0's latest positions (pi's, EIPO's collector's)
     previous_h: jax.Array  # [envs]: the heuristic reward of the step that reached the current state
     alpha: jax.Array
     alpha_opt: optax.OptState  # HEPO: Adam's state for alpha
@@ -398,7 +400,9 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         transition = Transition(obs, action, log_probs[behaviour, env_index], values, out.reward, received,
                                 guidance, true_term, flipped, out.terminated, done, final_values)
         carry = (agents, out.state, next_obs, obs_stats, jnp.where(done, 0.0, episode_task_return), behaviour)
-        return carry, (transition, jnp.where(done, episode_task_return, 0.0))
+        trace = (transition, jnp.where(done, episode_task_return, 0.0),
+                 None if position is None else position(out.next_state)[0])
+        return carry, trace
 
     def ppo_loss(agent_params, batch, weights):
         """One policy's loss on samples of either behaviour policy: the ratio is to the behaviour's
@@ -443,9 +447,9 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         behaviour = behaviour_of(runner.stage)
         step_keys = jax.random.split(jax.random.fold_in(rollout_key, i), num_steps)
         draws = corruption_draws(jax.random.fold_in(corruption_key, i), (num_steps, num_envs))
-        (_, env_state, obs, obs_stats, episode_task_return, _), (rollout, finished_return) = jax.lax.scan(
-            env_step, (runner.agents, runner.env_state, runner.obs, runner.obs_stats,
-                       runner.episode_task_return, behaviour), (step_keys, draws))
+        (_, env_state, obs, obs_stats, episode_task_return, _), (rollout, finished_return, path) = \
+            jax.lax.scan(env_step, (runner.agents, runner.env_state, runner.obs, runner.obs_stats,
+                                    runner.episode_task_return, behaviour), (step_keys, draws))
 
         # the two reward streams, each normalized on its own
         h = params.scale * rollout.received_heuristic
@@ -516,8 +520,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
                             rollout, {k: v[:, :, 0] for k, v in losses.items()})  # records follow pi
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
-                        previous_h_end, alpha, alpha_opt, stage, stage_score, block, runner.best,
-                        runner.records)
+                        updated_recent_path(runner.recent_path, path), previous_h_end, alpha, alpha_opt,
+                        stage, stage_score, block, runner.best, runner.records)
         runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block((policies,)))
         return runner, None
 
@@ -534,6 +538,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         entries = {"x": x, "totals": totals, **block_records(runner.block, runner.alpha)}
         if position is not None:
             entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
+            entries["train/path"] = runner.recent_path
         return entries, best
 
     def block_records(block: Block, alpha) -> dict:
@@ -549,7 +554,8 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
     first_obs = prepared(config, obs_stats, raw_obs)
     runner = Runner(agent_params, jax.vmap(optimizer.init)(agent_params), env_state, first_obs, obs_stats,
                     (return_stats(num_envs), return_stats(num_envs)), jnp.zeros(num_envs, jnp.float32),
-                    jnp.zeros(num_envs, jnp.float32), jnp.float32(config.initial_alpha),
+                    empty_recent_path(position, env.max_episode_steps), jnp.zeros(num_envs, jnp.float32),
+                    jnp.float32(config.initial_alpha),
                     optax.adam(config.alpha_lr).init(jnp.float32(config.initial_alpha)), jnp.int32(MAX_STAGE),
                     jnp.float32(-jnp.inf), empty_block((policies,)),
                     no_checkpoint(pi_of(agent_params), obs_stats), {})

@@ -59,9 +59,10 @@ from heurl.algos.normalization import RunningMeanStd, return_stats, scaled_rewar
 from heurl.algos.policy_episodes import evaluate
 from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
                                       after_evaluation, annealed_adam, best_checkpoint, block_averages,
-                                      empty_block, episode_task_returns, evaluation_schedule,
-                                      final_test_records, first_obs_stats, no_checkpoint, path_position,
-                                      prepared, prepared_step, record_buffers, trained_outputs)
+                                      empty_block, empty_recent_path, episode_task_returns,
+                                      evaluation_schedule, final_test_records, first_obs_stats,
+                                      no_checkpoint, path_position, prepared, prepared_step, record_buffers,
+                                      trained_outputs, updated_recent_path)
 from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_autoreset
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
@@ -445,12 +446,8 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
 
         block = accumulated(runner.block, finished_return.sum(), rollout.done.sum(), config.batch_size,
                             raw_rewards, rollout, losses)
-        recent_path = runner.recent_path
-        if position is not None:
-            recent_path = jnp.concatenate([recent_path,
-                                           path.astype(recent_path.dtype)])[-env.max_episode_steps:]
         runner = Runner(agent_params, opt_state, env_state, obs, obs_stats, ret_stats, episode_task_return,
-                        recent_path, block, runner.best, runner.records)
+                        updated_recent_path(runner.recent_path, path), block, runner.best, runner.records)
         runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block())
         return runner, None
 
@@ -470,7 +467,7 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         return entries, best
 
     first_obs = prepared(config, obs_stats, raw_obs)
-    recent_path = None if position is None else jnp.zeros((env.max_episode_steps, 2), jnp.float16)
+    recent_path = empty_recent_path(position, env.max_episode_steps)
     runner = Runner(agent_params, optimizer.init(agent_params), env_state, first_obs, obs_stats,
                     return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block(),
                     no_checkpoint(agent_params, obs_stats), {})

@@ -96,6 +96,18 @@ def path_position(env_state) -> Callable | None:
     return (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
 
 
+def empty_recent_path(position: Callable | None, max_episode_steps: int) -> jax.Array | None:
+    """The buffer of environment 0's latest training positions (None where the task has no position)."""
+    return None if position is None else jnp.zeros((max_episode_steps, 2), jnp.float16)
+
+
+def updated_recent_path(recent_path: jax.Array | None, path: jax.Array | None) -> jax.Array | None:
+    """The buffer with this iteration's positions ``[steps, 2]`` appended, keeping the latest."""
+    if recent_path is None:
+        return None
+    return jnp.concatenate([recent_path, path.astype(recent_path.dtype)])[-recent_path.shape[0]:]
+
+
 def acting_policy(config: PPOConfig, agent, distribution) -> Callable:
     """``policy(agent_params, obs_stats, deterministic) -> act(key, obs)``: the mean action where
     ``deterministic`` (which may be traced), else a sample, as the environment executes it."""
