@@ -3,10 +3,11 @@
 import csv
 
 import numpy as np
+import pytest
 import yaml
 
 from heurl.analysis.results import StudyResults
-from heurl.analysis.tolerance import tolerance_table
+from heurl.analysis.tolerance import bootstrapped_thresholds, threshold_orders, tolerance_table
 from heurl.cli import main
 from tests.test_store_and_resume import TINY
 
@@ -41,6 +42,28 @@ def test_report_writes_table_csv_and_figures(tmp_path):
             assert (out / line.split("(")[1].rstrip(")")).is_file(), line
     assert (out / "figures" / "heatmap_train_visits_qlearning.png").is_file()
     assert (out / "figures" / "curves_success_rate_e0.3.png").is_file()
+
+
+def test_a_report_of_two_algorithms_says_how_sure_their_thresholds_order_is(tmp_path):
+    slow = dict(name="qlearning", label="slow", hyperparameters=dict(episodes=200, alpha=0.01))
+    study = tmp_path / "two.yaml"
+    study.write_text(yaml.safe_dump({**TINY, "algorithms": [*TINY["algorithms"], slow]}))
+    out = tmp_path / "out"
+    assert main(["study", "run", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["study", "report", str(out)]) == 0
+    with open(out / "threshold_orders.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    results = StudyResults.load(out)
+    expected = threshold_orders(bootstrapped_thresholds(results, tolerance_table(results)))
+    assert [(r["first"], r["second"], r["which"]) for r in rows] == [("qlearning", "slow", "unstable"),
+                                                                     ("qlearning", "slow", "untenable")]
+    for row, exp in zip(rows, expected):
+        shares = [float(row[k]) for k in ("later", "same", "earlier")]
+        assert shares == [exp.later, exp.same, exp.earlier] and sum(shares) == pytest.approx(1.0)
+    untenable = expected[1]
+    line = f"| qlearning | slow | {expected[0].later:.2f} / {expected[0].same:.2f} / {expected[0].earlier:.2f} | "
+    assert line + f"{untenable.later:.2f} / {untenable.same:.2f} / {untenable.earlier:.2f} |" in (
+        out / "report.md").read_text()
 
 
 def test_a_suite_report_has_a_section_and_csv_rows_per_task(tmp_path):

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from heurl.analysis.results import StudyResults
-from heurl.analysis.tolerance import bootstrapped_thresholds, run_scores, threshold_text, thresholds, tolerance_table
+from heurl.analysis.tolerance import (bootstrapped_thresholds, run_scores, threshold_orders, threshold_text, thresholds,
+                                      tolerance_table)
 from heurl.study.config import AnalysisSpec, parse_study
 from heurl.study.plan import plan_runs
 from heurl.study.store import RunResult
@@ -94,3 +95,34 @@ def test_threshold_ranges_cover_what_resampled_seeds_give():
         "0.3 (0.2-0.3 in 95% of resamples; 0.3 in ")
     again, = bootstrapped_thresholds(results, rows, reps=400)
     assert again == t  # a report is reproducible
+
+
+def two_algorithm_results(curves: dict[str, dict[float, np.ndarray]]) -> StudyResults:
+    study = parse_study({**STUDY, "algorithms": [dict(name="qlearning", label=label) for label in curves]})
+    planned = plan_runs(study)
+    stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
+        "eval/success_rate": curves[run.label][run.condition.error_rate][run.seed],
+        "eval/x": np.arange(1, 11) * 1000}) for run in planned}
+    return StudyResults(study, planned, stored)
+
+
+def test_threshold_orders_follow_the_resampled_distributions():
+    """A fails from e = 0.1 in every resample; B's first untenable e is 0.2 (P = 0.377) or 0.3 (0.623), as in
+    the test above. So B is later than A in every resample, and against a copy of itself (independent
+    resamples) later in 0.377 x 0.623 = 0.235 of them, the same in 0.377^2 + 0.623^2 = 0.530."""
+    ones, zeros = np.ones((10, 10)), np.zeros((10, 10))
+    half = ones.copy()
+    half[:5, -2:] = 0.0
+    b_curves = {0.0: ones, 0.1: ones, 0.2: half, 0.3: zeros}
+    results = two_algorithm_results({"A": {0.0: ones, 0.1: zeros, 0.2: zeros, 0.3: zeros},
+                                     "B": b_curves, "B2": b_curves})
+    measured = bootstrapped_thresholds(results, tolerance_table(results), reps=1000)
+    orders = {(o.first, o.second, o.which): o for o in threshold_orders(measured)}
+    assert set(orders) == {(a, b, w) for a, b in (("A", "B"), ("A", "B2"), ("B", "B2"))
+                           for w in ("unstable", "untenable")}
+    a_b = orders["A", "B", "untenable"]
+    assert (a_b.later, a_b.same, a_b.earlier) == (1.0, 0.0, 0.0)
+    twins = orders["B", "B2", "untenable"]
+    assert twins.later == pytest.approx(0.235, abs=0.05) and twins.earlier == pytest.approx(0.235, abs=0.05)
+    assert twins.same == pytest.approx(0.530, abs=0.05)
+    assert twins.later + twins.same + twins.earlier == pytest.approx(1.0)

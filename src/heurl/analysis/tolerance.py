@@ -28,7 +28,7 @@ range is the central ``confidence`` share of the resampled thresholds on the gri
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import scipy.stats
@@ -203,6 +203,8 @@ class Thresholds:
     unstable_share: float = float("nan")  # share of resamples that agree with first_unstable
     untenable_share: float = float("nan")
     resamples: int = 0
+    # [resample, (unstable, untenable)]: each resample's first error rates, inf = none
+    draws: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _swept(rows):
@@ -266,7 +268,38 @@ def bootstrapped_thresholds(results: StudyResults, rows: list[ToleranceRow], rep
             unstable_range=_central_range(first[:, 0], spec.confidence),
             untenable_range=_central_range(first[:, 1], spec.confidence),
             unstable_share=float(np.mean(first[:, 0] == as_inf(point.first_unstable))),
-            untenable_share=float(np.mean(first[:, 1] == as_inf(point.first_untenable))), resamples=reps))
+            untenable_share=float(np.mean(first[:, 1] == as_inf(point.first_untenable))), resamples=reps,
+            draws=first))
+    return out
+
+
+@dataclass(frozen=True)
+class ThresholdOrder:
+    """How sure the order of two algorithms' thresholds on one task is: over the seed resamples, the share
+    where ``second``'s first unstable (or untenable) e comes later than ``first``'s, the same, or earlier
+    ("none" ranks after every tested rate)."""
+    task: str
+    first: str
+    second: str
+    which: str  # "unstable" or "untenable"
+    later: float
+    same: float
+    earlier: float
+
+
+def threshold_orders(measured: list[Thresholds]) -> list[ThresholdOrder]:
+    """Every pair of algorithms of a task, in the table's order, from ``bootstrapped_thresholds``' draws.
+    Each algorithm's cells are resampled independently of the other's, so pairing their resamples by index
+    draws from the joint distribution of the two thresholds."""
+    out = []
+    for i, a in enumerate(measured):
+        for b in measured[i + 1:]:
+            if a.task != b.task or a.draws is None or b.draws is None:
+                continue
+            for k, which in enumerate(("unstable", "untenable")):
+                x, y = a.draws[:, k], b.draws[:, k]
+                out.append(ThresholdOrder(a.task, a.algorithm, b.algorithm, which, float(np.mean(y > x)),
+                                          float(np.mean(y == x)), float(np.mean(y < x))))
     return out
 
 

@@ -13,8 +13,9 @@ from heurl.analysis.figures import learning_curves, visit_heatmaps
 from heurl.analysis.results import StudyResults
 from heurl.analysis.suite import (METRIC as SUITE_METRIC, alpha_figure, final_scores, mean_score, reference_labels,
                                   suite_figures, suite_statistics, suite_tasks)
-from heurl.analysis.tolerance import (Thresholds, ToleranceRow, bootstrapped_thresholds, csv_columns, csv_rows,
-                                      threshold_text, tolerance_table)
+from heurl.analysis.tolerance import (ThresholdOrder, Thresholds, ToleranceRow, bootstrapped_thresholds,
+                                      csv_columns, csv_rows, threshold_orders, threshold_text,
+                                      tolerance_table)
 from heurl.analysis.trajectories import trajectory_figures
 from heurl.envs.frozen_lake import FrozenLake
 from heurl.report.policies import policy_section
@@ -104,6 +105,18 @@ def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], pap
                         f"> {values[0]}" if values else "(not in the paper)", f"< {values[1]}" if values else "-"])
     parts.append(table(["algorithm", "first unstable e", "first untenable e", "paper: unstable",
                         "paper: untenable"], summary))
+    orders = threshold_orders(measured)
+    if orders:
+        parts += ["", "How sure the order of two algorithms' thresholds is: over the same resamples, the "
+                  "share in which the second's first e comes later than the first's, the same, or earlier "
+                  "(\"none\" counts as later than every tested e).", ""]
+        pairs = {}
+        for o in orders:
+            shares = f"{o.later:.2f} / {o.same:.2f} / {o.earlier:.2f}"
+            pairs.setdefault((o.first, o.second), {})[o.which] = shares
+        parts.append(table(["first", "second", "first unstable e: later / same / earlier",
+                            "first untenable e: later / same / earlier"],
+                           [[a, b, v["unstable"], v["untenable"]] for (a, b), v in pairs.items()]))
     return parts
 
 
@@ -219,6 +232,8 @@ def write_report(directory: str | Path) -> Path:
     measured = bootstrapped_thresholds(results, rows)
     store.write_text("tolerance.csv", _csv(csv_rows(rows, measured), csv_columns(rows)))
     store.write_text("tolerance_details.csv", _csv([r.csv_row() for r in rows], ToleranceRow.__dataclass_fields__))
+    store.write_text("threshold_orders.csv", _csv([dataclasses.asdict(o) for o in threshold_orders(measured)],
+                                                  ThresholdOrder.__dataclass_fields__))
 
     study = results.study
     parts = [f"# {study.name}", "", study.description.strip(), ""]
