@@ -1,8 +1,8 @@
 # The genetic tuner of "Navigating Errors" (errors.md §1.1) for PPO on PM-A, as the paper tuned it: sparse
 # reward and no heuristic; population 15, 15 generations, 4 elites, 50% multi-point crossover, 10% mutation
 # and complements; fitness Eq. 4 = 0.3 mean evaluation return + 0.7 mean test return; then the fittest set
-# on 10 fresh seeds. Full size: 245 runs of 204,800 steps (50M steps); at the 10-15k steps/s the reduced
-# tune of docs/results.md saw on this shared 2-core CPU, about 1 h 15 min.
+# on 10 fresh seeds. Full size: 245 runs of 204,800 steps (50M steps): 17.6 min on one core of a 2-core
+# laptop-class CPU (2026-12-16, docs/results.md), the 15 runs of a generation vmapped in one program.
 #   heurl tune studies/tune_ppo_pm_a.yaml --out results/tune_ppo_pm_a
 # Every gene is a float, so each generation is one compiled program of 15 vmapped runs. Integer and choice
 # genes (num_minibatches: {choices: [16, 32, 64]}) work too, but split a generation into one program per
