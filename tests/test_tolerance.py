@@ -97,8 +97,11 @@ def test_threshold_ranges_cover_what_resampled_seeds_give():
     assert again == t  # a report is reproducible
 
 
-def two_algorithm_results(curves: dict[str, dict[float, np.ndarray]]) -> StudyResults:
-    study = parse_study({**STUDY, "algorithms": [dict(name="qlearning", label=label) for label in curves]})
+def labelled_results(curves: dict[str, dict[float, np.ndarray]]) -> StudyResults:
+    """A study of one Q-learning entry per label, tested at the error rates its curves give."""
+    rates = sorted(next(iter(curves.values())))
+    study = parse_study({**STUDY, "corruption": dict(error_rates=rates, no_heuristic_baseline=False),
+                         "algorithms": [dict(name="qlearning", label=label) for label in curves]})
     planned = plan_runs(study)
     stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
         "eval/success_rate": curves[run.label][run.condition.error_rate][run.seed],
@@ -114,8 +117,8 @@ def test_threshold_orders_follow_the_resampled_distributions():
     half = ones.copy()
     half[:5, -2:] = 0.0
     b_curves = {0.0: ones, 0.1: ones, 0.2: half, 0.3: zeros}
-    results = two_algorithm_results({"A": {0.0: ones, 0.1: zeros, 0.2: zeros, 0.3: zeros},
-                                     "B": b_curves, "B2": b_curves})
+    results = labelled_results({"A": {0.0: ones, 0.1: zeros, 0.2: zeros, 0.3: zeros},
+                                "B": b_curves, "B2": b_curves})
     measured = bootstrapped_thresholds(results, tolerance_table(results), reps=1000)
     orders = {(o.first, o.second, o.which): o for o in threshold_orders(measured)}
     assert set(orders) == {(a, b, w) for a, b in (("A", "B"), ("A", "B2"), ("B", "B2"))
@@ -126,3 +129,12 @@ def test_threshold_orders_follow_the_resampled_distributions():
     assert twins.later == pytest.approx(0.235, abs=0.05) and twins.earlier == pytest.approx(0.235, abs=0.05)
     assert twins.same == pytest.approx(0.530, abs=0.05)
     assert twins.later + twins.same + twins.earlier == pytest.approx(1.0)
+
+
+def test_a_single_tested_rate_has_no_threshold_order():
+    """With one tested rate (a suite task at e = 0) each resample's first e is only that cell's verdict."""
+    ones = np.ones((10, 10))
+    results = labelled_results({"A": {0.0: ones}, "B": {0.0: ones}})
+    measured = bootstrapped_thresholds(results, tolerance_table(results), reps=100)
+    assert len(measured) == 2 and all(t.resamples == 100 for t in measured)
+    assert threshold_orders(measured) == []

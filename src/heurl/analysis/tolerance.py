@@ -203,7 +203,7 @@ class Thresholds:
     unstable_share: float = float("nan")  # share of resamples that agree with first_unstable
     untenable_share: float = float("nan")
     resamples: int = 0
-    # [resample, (unstable, untenable)]: each resample's first error rates, inf = none
+    # [resample, (unstable, untenable)]: each resample's first error rates, inf = none (None: < 2 rates)
     draws: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
@@ -269,7 +269,7 @@ def bootstrapped_thresholds(results: StudyResults, rows: list[ToleranceRow], rep
             untenable_range=_central_range(first[:, 1], spec.confidence),
             unstable_share=float(np.mean(first[:, 0] == as_inf(point.first_unstable))),
             untenable_share=float(np.mean(first[:, 1] == as_inf(point.first_untenable))), resamples=reps,
-            draws=first))
+            draws=first if len(grid) > 1 else None))  # one tested rate: a verdict, not a threshold to order
     return out
 
 
