@@ -28,15 +28,20 @@ def test_run_scores_follow_the_definitions():
     assert s.relapse_rate[0] == pytest.approx(1 / 7) and np.isnan(s.relapse_rate[1])
 
 
-def synthetic_results(curves: dict[float, np.ndarray]) -> StudyResults:
-    study = parse_study(STUDY)
+def labelled_results(curves: dict[str, dict[float, np.ndarray]]) -> StudyResults:
+    """A study of one Q-learning entry per label, tested at the error rates its curves give."""
+    rates = sorted(next(iter(curves.values())))
+    study = parse_study({**STUDY, "corruption": dict(error_rates=rates, no_heuristic_baseline=False),
+                         "algorithms": [dict(name="qlearning", label=label) for label in curves]})
     planned = plan_runs(study)
-    stored = {}
-    for run in planned:
-        success = curves[run.condition.error_rate][run.seed]
-        stored[run.run_id] = RunResult(run.run_id, {"budget_unit": "episodes"},
-                                       {"eval/success_rate": success, "eval/x": np.arange(1, 11) * 1000})
+    stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
+        "eval/success_rate": curves[run.label][run.condition.error_rate][run.seed],
+        "eval/x": np.arange(1, 11) * 1000}) for run in planned}
     return StudyResults(study, planned, stored)
+
+
+def synthetic_results(curves: dict[float, np.ndarray]) -> StudyResults:
+    return labelled_results({"Q": curves})
 
 
 def test_tolerance_labels_on_constructed_curves():
@@ -95,18 +100,6 @@ def test_threshold_ranges_cover_what_resampled_seeds_give():
         "0.3 (0.2-0.3 in 95% of resamples; 0.3 in ")
     again, = bootstrapped_thresholds(results, rows, reps=400)
     assert again == t  # a report is reproducible
-
-
-def labelled_results(curves: dict[str, dict[float, np.ndarray]]) -> StudyResults:
-    """A study of one Q-learning entry per label, tested at the error rates its curves give."""
-    rates = sorted(next(iter(curves.values())))
-    study = parse_study({**STUDY, "corruption": dict(error_rates=rates, no_heuristic_baseline=False),
-                         "algorithms": [dict(name="qlearning", label=label) for label in curves]})
-    planned = plan_runs(study)
-    stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
-        "eval/success_rate": curves[run.label][run.condition.error_rate][run.seed],
-        "eval/x": np.arange(1, 11) * 1000}) for run in planned}
-    return StudyResults(study, planned, stored)
 
 
 def test_threshold_orders_follow_the_resampled_distributions():
