@@ -1,8 +1,9 @@
 """Episodes of agents with discrete actions: epsilon-greedy choice and whole-episode rollouts.
 
-Shared by the tabular and deep Q-learners: ``play_episode`` runs one fixed-shape episode (steps
+Shared by the tabular and deep Q-learners: ``discrete_episode`` runs one fixed-shape episode (steps
 after the end are masked) and reports what the study records about it, with or without learning
-on the way; ``episode_records`` names the arrays a run returns.
+on the way (the run skeleton's greedy evaluations on discrete observations are its episodes too);
+``training_records`` names the training arrays a run returns.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from heurl.algos.records import evaluation_records, route_share
+from heurl.algos.records import route_share
 from heurl.envs.core import Environment
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
@@ -63,8 +64,8 @@ def linear_schedule(start, end, fraction, total, t) -> jax.Array:
     return start + progress * (end - start)
 
 
-def play_episode(env: Environment, heuristic: PotentialShaping, params: HeuristicParams, key: jax.Array,
-                 policy, update=None, learner_state=None):
+def discrete_episode(env: Environment, heuristic: PotentialShaping, heuristic_params: HeuristicParams,
+                     key: jax.Array, policy, update=None, learner_state=None):
     """Run one episode to its end; return the learner state, cell visits and per-episode totals.
 
     ``policy(draws, learner_state, obs) -> action`` gets ``POLICY_DRAWS`` uniforms per step. With
@@ -90,11 +91,11 @@ def play_episode(env: Environment, heuristic: PotentialShaping, params: Heuristi
         action = policy(policy_draws, learner_state, obs)
         next_obs, next_state, reward, terminated, truncated, info = env.step(
             jax.random.fold_in(env_key, t), state, action)
-        true_term = heuristic.term(params, state, next_state, terminated)
-        received, flipped = corrupt(corruption, true_term, params)
+        true_term = heuristic.term(heuristic_params, state, next_state, terminated)
+        received, flipped = corrupt(corruption, true_term, heuristic_params)
         active = ~done
         if update is not None:
-            learner_reward = reward + params.scale * received
+            learner_reward = reward + heuristic_params.scale * received
             learner_state = update(learner_state, obs, action, learner_reward, next_obs, terminated, active)
         done = done | terminated | truncated
         trace = dict(cell=next_obs, active=active, reward=reward, received=received, true_term=true_term,
@@ -117,17 +118,11 @@ def play_episode(env: Environment, heuristic: PotentialShaping, params: Heuristi
     return learner_state, visits, totals
 
 
-def episode_records(eval_every: int, train_visits, train_totals, eval_visits, eval_totals) -> dict[str, jax.Array]:
-    """Name the arrays one run returns.
-
-    ``eval/*`` have one entry per evaluation (``eval/x`` episodes trained so far); ``train/*``
-    one entry per training episode, except ``train/visits`` (cells entered per evaluation block).
-    """
+def training_records(train_visits, train_totals) -> dict[str, jax.Array]:
+    """Name the training arrays one run returns: one entry per training episode, except ``train/visits``
+    (cells entered per evaluation block)."""
     flat = lambda x: x.reshape(-1)  # noqa: E731  [blocks, episodes_per_block] -> [episodes]
-    checkpoints = eval_totals["success"].shape[0]
     return {
-        **evaluation_records((jnp.arange(checkpoints) + 1) * eval_every, eval_totals),
-        "eval/visits": eval_visits,
         "train/task_return": flat(train_totals["task_return"]),
         "train/received_heuristic": flat(train_totals["received_heuristic"]),
         "train/true_heuristic": flat(train_totals["true_heuristic"]),
@@ -136,3 +131,17 @@ def episode_records(eval_every: int, train_visits, train_totals, eval_visits, ev
         "train/success": flat(train_totals["success"]),
         "train/visits": train_visits,
     }
+
+
+def greedy_act(action_values):
+    """``act(policy, obs, key, deterministic)`` of a learner greedy on ``action_values(policy, obs)``, ties
+    broken by a uniform from ``key``. Exploration is training's schedule, not the policy's, so the
+    stochastic protocol is greedy too."""
+    def act(policy, obs, key, deterministic):
+        return greedy_action(jax.random.uniform(key), action_values(policy, obs))
+    return act
+
+
+def greedy_value(action_values):
+    """``value(policy, obs)``: the largest of ``action_values``, V(s) = max_a Q(s, a)."""
+    return lambda policy, obs: action_values(policy, obs).max(-1)

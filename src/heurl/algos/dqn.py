@@ -22,7 +22,8 @@ corruption draw every time the transition is sampled.
 
 The budget is in episodes, as the paper's DQN runs (10,000): epsilon falls linearly over the
 first ``exploration_fraction`` of the episodes (CleanRL: of its steps), and every ``eval_every``
-episodes the greedy policy (ties broken at random) plays ``eval_episodes`` episodes.
+episodes the run skeleton (``heurl.algos.skeleton``) plays ``eval_episodes`` episodes with the greedy
+policy (ties broken at random) on the network's ``action_values``.
 
 Runs of one vmapped program need different numbers of steps for their ``eval_every`` episodes, so
 each evaluation block is a while loop over groups of ``train_frequency`` steps, each followed by
@@ -46,18 +47,16 @@ import optax
 from flax import struct
 from jax.custom_batching import custom_vmap
 
-from heurl.algos import policy_episodes
-from heurl.algos.discrete_episodes import (POLICY_DRAWS, EpisodeBudget, epsilon_greedy_action, episode_records,
-                                          greedy_action, linear_schedule, play_episode)
+from heurl.algos.discrete_episodes import (POLICY_DRAWS, EpisodeBudget, epsilon_greedy_action, greedy_act,
+                                          linear_schedule, training_records)
 from heurl.algos.replay_buffer import ReplayBuffer, empty_buffer, insert, sample
-from heurl.algos.trained_policy import better_checkpoint, policy_outputs, unevaluated
+from heurl.algos.skeleton import Policy, Schedule, Setup, evaluation_outputs, run_outputs, train_and_evaluate
 from heurl.envs.core import Discrete, Environment
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.heuristics.shaping import PotentialShaping
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
 
 HIDDEN = (120, 84)  # CleanRL's layer widths
 
@@ -180,8 +179,7 @@ class Task:
 
     @classmethod
     def of(cls, env: Environment, heuristic: PotentialShaping) -> Task:
-        n_cells = env.observation_space.n if isinstance(env.observation_space, Discrete) else None
-        return cls(env, heuristic, QNetwork(env.action_space.n, n_cells))
+        return cls(env, heuristic, q_network(env))
 
     @property
     def n_cells(self) -> int | None:
@@ -350,25 +348,23 @@ def train_group(task: Task, operands: Operands, run: Run, active: jax.Array) -> 
     return run
 
 
-def evaluate(task: Task, config: DQNConfig, params: HeuristicParams, q_params, key: jax.Array):
-    """``eval_episodes`` greedy episodes: cells entered (None for vector observations) and totals."""
-    network = task.network
-    if task.n_cells is None:
-        act = lambda k, obs: greedy_action(jax.random.uniform(k), network.apply(q_params, obs))  # noqa: E731
-        return None, policy_episodes.evaluate(task.env, task.heuristic, params, key, act, config.eval_episodes)[0]
-    policy = lambda draws, q, obs: greedy_action(draws[1], network.apply(q, obs))  # noqa: E731
-    _, visits, totals = jax.vmap(lambda k: play_episode(task.env, task.heuristic, params, k, policy, None, q_params))(
-        jax.random.split(key, config.eval_episodes))
-    return visits.sum(0), totals
+def q_network(env: Environment) -> QNetwork:
+    """The network of a run on ``env``: one-hot cells for ``Discrete`` observations, else vectors."""
+    return QNetwork(env.action_space.n, env.observation_space.n if isinstance(env.observation_space, Discrete)
+                    else None)
 
 
-def train(config: DQNConfig, env: Environment, heuristic: PotentialShaping, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train one agent; return its evaluation and training records as arrays (``episode_records``).
+def action_values(policy: Policy, obs) -> jax.Array:
+    """The network's value of each action at ``obs``: what the greedy policy acts on."""
+    return q_network(policy.env).apply(policy.params, obs)
+
+
+def train(config: DQNConfig, env: Environment, heuristic: PotentialShaping, heuristic_params: HeuristicParams,
+          key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train one agent in the run skeleton; return its evaluation and training records as arrays.
 
     Also ``train/steps``, the environment steps each block took, for discrete observations
-    ``final/q_values``, the trained network's values of every cell, and the final and best networks
-    (``trained_policy.policy_outputs``).
+    ``final/q_values``, the trained network's values of every cell, and the final and best networks.
     """
     task = Task.of(env, heuristic)
     blocks = config.episodes // config.eval_every
@@ -378,26 +374,23 @@ def train(config: DQNConfig, env: Environment, heuristic: PotentialShaping, para
     def block_unfinished(operands: Operands, run: Run) -> jax.Array:
         return run.rollout.episodes < operands.episodes_due
 
-    def train_block(carry, block):
-        run, best = carry
-        operands = Operands(config, params, agent_key, (block + 1) * config.eval_every)
+    def train_block(run, block):
+        operands = Operands(config, heuristic_params, agent_key, (block + 1) * config.eval_every)
         steps_before = run.rollout.steps
         run = while_loop_masked(block_unfinished, functools.partial(train_group, task), operands, run)
-        eval_visits, eval_totals = evaluate(task, config, params, run.learner.params,
-                                            jax.random.fold_in(eval_key, block))
-        progress.advance(config.eval_every)
-        best = better_checkpoint(best, run.learner.params, eval_totals, (block + 1) * config.eval_every)
         visits = run.visits
         if visits is not None:  # the next block counts afresh
             run = run.replace(visits=jnp.zeros_like(visits))
-        return (run, best), (visits, run.rollout.steps - steps_before, eval_visits, eval_totals)
+        return run, (visits, run.rollout.steps - steps_before)
 
-    (run, best), (train_visits, steps, eval_visits, eval_totals) = jax.lax.scan(
-        train_block, (first, unevaluated(first.learner.params)), jnp.arange(blocks))
+    setup = Setup(config, env, heuristic, heuristic_params, greedy_act(action_values), action_values)
+    schedule = Schedule(blocks, config.eval_every, config.eval_every)
+    run, best, (train_visits, steps), evaluations = train_and_evaluate(
+        setup, schedule, train_block, lambda run: run.learner.params, first, eval_key, progress)
     train_totals = {name: column.reshape(blocks, config.eval_every) for name, column in run.records.items()}
-    out = episode_records(config.eval_every, train_visits, train_totals, eval_visits, eval_totals)
-    out["train/steps"] = steps
+    out = {**evaluation_outputs(schedule, evaluations), **training_records(train_visits, train_totals),
+           "train/steps": steps}
     if task.n_cells is not None:
         out["final/q_values"] = task.network.apply(run.learner.params, jnp.arange(task.n_cells))
-    out.update(policy_outputs(run.learner.params, config.episodes, best.params, best.x, eval_key))
+    out.update(run_outputs(run.learner.params, config.episodes, best, eval_key))
     return {name: value for name, value in out.items() if value is not None}  # no visits of vector observations

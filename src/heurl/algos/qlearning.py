@@ -5,8 +5,9 @@ The learner sees the task reward plus the (possibly corrupted) heuristic term, s
 
     Q(s, a) += alpha * (r + scale * F'(s, s') + gamma * max_a' Q(s', a') - Q(s, a))
 
-with no bootstrap from a terminal s' (a truncated s' still bootstraps). Every ``eval_every``
-episodes the greedy policy (ties broken at random) plays ``eval_episodes`` episodes.
+with no bootstrap from a terminal s' (a truncated s' still bootstraps). The run skeleton
+(``heurl.algos.skeleton``) evaluates the greedy policy (ties broken at random) every ``eval_every``
+episodes; the learner gives it its block of training episodes and ``action_values``, the table's row.
 
 Defaults are errors.md §7: alpha 0.02, gamma 0.99, constant epsilon 0.1, 10,000 episodes.
 """
@@ -18,14 +19,13 @@ from typing import Literal
 import jax
 import jax.numpy as jnp
 
-from heurl.algos.discrete_episodes import (EpisodeBudget, epsilon_greedy_action, episode_records, greedy_action,
-                                          linear_schedule, play_episode)
-from heurl.algos.trained_policy import better_checkpoint, policy_outputs, unevaluated
+from heurl.algos.discrete_episodes import (EpisodeBudget, discrete_episode, epsilon_greedy_action, greedy_act,
+                                          linear_schedule, training_records)
+from heurl.algos.skeleton import Policy, Schedule, Setup, evaluation_outputs, run_outputs, train_and_evaluate
 from heurl.envs.core import Environment
 from heurl.heuristics import HeuristicParams
 from heurl.heuristics.shaping import PotentialShaping
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
 
 
 @hyperparameters
@@ -47,12 +47,17 @@ def linear_epsilon(config: QLearningConfig, episode: jax.Array) -> jax.Array:
                            config.episodes, episode)
 
 
-def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train one agent; return its evaluation and training records as arrays (``episode_records``), and its
-    final and best tables (``trained_policy.policy_outputs``)."""
+def action_values(policy: Policy, obs) -> jax.Array:
+    """The table's row of ``obs``: what the greedy policy acts on."""
+    return policy.params["q_table"][obs]
+
+
+def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping,
+          heuristic_params: HeuristicParams, key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train one agent in the run skeleton; return its evaluation and training records as arrays, and its
+    final and best tables (``{"q_table": ...}``)."""
     n_states, n_actions = env.observation_space.n, env.action_space.n
-    blocks, per_block = config.episodes // config.eval_every, config.eval_every
+    per_block = config.eval_every
     agent_key, eval_key = jax.random.split(key)
     q = jnp.full((n_states, n_actions), config.initial_q, dtype=jnp.float32)
 
@@ -64,29 +69,18 @@ def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping
         q, visits = carry
         epsilon = linear_epsilon(config, episode)
         policy = lambda draws, q, obs: epsilon_greedy_action(draws, q[obs], epsilon)  # noqa: E731
-        q, episode_visits, totals = play_episode(env, heuristic, params, jax.random.fold_in(agent_key, episode),
-                                                 policy, update, q)
+        q, episode_visits, totals = discrete_episode(env, heuristic, heuristic_params,
+                                                     jax.random.fold_in(agent_key, episode), policy, update, q)
         return (q, visits + episode_visits), totals
 
-    def evaluate(q, block):
-        keys = jax.random.split(jax.random.fold_in(eval_key, block), config.eval_episodes)
-        policy = lambda draws, q, obs: greedy_action(draws[1], q[obs])  # noqa: E731
-        _, visits, totals = jax.vmap(lambda k: play_episode(env, heuristic, params, k, policy, None, q))(keys)
-        return visits.sum(0), totals
-
-    def train_block(carry, block):
-        q, best = carry
+    def train_block(q, block):
         episodes = block * per_block + jnp.arange(per_block)
         (q, visits), totals = jax.lax.scan(train_episode, (q, jnp.zeros(n_states, jnp.int32)), episodes)
-        eval_visits, eval_totals = evaluate(q, block)
-        progress.advance(per_block)
-        best = better_checkpoint(best, q, eval_totals, (block + 1) * per_block)
-        return (q, best), (visits, totals, eval_visits, eval_totals)
+        return q, (visits, totals)
 
-    (q, best), (train_visits, train_totals, eval_visits, eval_totals) = jax.lax.scan(
-        train_block, (q, unevaluated(q)), jnp.arange(blocks))
-    records = episode_records(config.eval_every, train_visits, train_totals, eval_visits, eval_totals)
-    return {**records, "final/q_table": q,
-            **policy_outputs(dict(q_table=q), config.episodes, dict(q_table=best.params), best.x, eval_key)}
-
-
+    setup = Setup(config, env, heuristic, heuristic_params, greedy_act(action_values), action_values)
+    schedule = Schedule(config.episodes // per_block, per_block, config.eval_every)
+    q, best, (train_visits, train_totals), evaluations = train_and_evaluate(
+        setup, schedule, train_block, lambda q: {"q_table": q}, q, eval_key, progress)
+    return {**evaluation_outputs(schedule, evaluations), **training_records(train_visits, train_totals),
+            "final/q_table": q, **run_outputs({"q_table": q}, config.episodes, best, eval_key)}
