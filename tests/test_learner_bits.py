@@ -9,6 +9,7 @@ checkpoint, the tests, the stored policy), not learning.
 
 import hashlib
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -40,6 +41,9 @@ CASES = {
     "sac-replay/PM-A": ("sac", "PM-A", dict(SAC, heuristic_at="replay")),
     "hepo_sac/PM-A": ("hepo_sac", "PM-A", dict(SAC, lagrange_every=20)),
 }
+# Arrays added since the digests were taken, none of which changes another: the SAC family's stored
+# policies keep their twin critics, for ``value`` (heurl.algos.registry).
+ADDED = re.compile(r"policy/(final|best)/params/q/")
 
 
 def digest(array) -> str:
@@ -61,7 +65,8 @@ def run_digests(case: str) -> dict[str, str]:
 def test_a_learner_computes_the_bits_it_computed_before(case):
     expected = json.loads(DIGESTS.read_text())[case]
     got = run_digests(case)
-    assert sorted(got) == sorted(expected)
+    assert set(expected) <= set(got), sorted(set(expected) - set(got))
+    assert all(ADDED.match(name) for name in set(got) - set(expected)), sorted(set(got) - set(expected))
     changed = [name for name in expected if got[name] != expected[name]]
     assert not changed, f"{case}: arrays changed: {changed}"
 

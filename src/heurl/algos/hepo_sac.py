@@ -50,14 +50,16 @@ import optax
 
 from heurl.algos import replay_buffer as replay
 from heurl.algos.hepo import adam_alpha_step
-from heurl.algos.sac import (Checkpoint, SACConfig, empty_replay, evaluated_block, initial_agent, networks_for,
-                             run_records, sac_policy_outputs, sampled_batch, transition, update)
+from heurl.algos.sac import (SACConfig, block_outputs, empty_replay, initial_agent, networks_for, policy_params,
+                             run_records, sampled_batch, transition, update)
+from heurl.algos.sac import act as sac_act
+from heurl.algos.sac import value as sac_value
+from heurl.algos.skeleton import Policy, Schedule, Setup, path_position, run_outputs, train_and_evaluate
 from heurl.envs.core import Environment, step_autoreset
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
 
 POLICIES = 2  # pi, then pi_H; environment k follows policy k
 
@@ -122,15 +124,21 @@ def initial_multiplier(config: HEPOSACConfig) -> Multiplier:
     return Multiplier(alpha, optax.adam(config.lagrange_lr).init(alpha))
 
 
-def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train pi and pi_H; return pi's evaluation, training and test records as arrays (``sac.train``'s)."""
+def value(policy: Policy, obs) -> jax.Array:
+    """pi's V(s) for the task reward: its smaller twin's task stream at the mean action."""
+    return sac_value(policy, obs, streams=2)
+
+
+def train(config: HEPOSACConfig, env: Environment, heuristic, heuristic_params: HeuristicParams,
+          key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train pi and pi_H in the run skeleton; return pi's evaluation, training and test records as arrays
+    (``sac.train``'s)."""
     nets = networks_for(env, streams=2)
     init_key, reset_key, train_key, eval_key, test_key = jax.random.split(key, 5)
     obs, env_state = jax.vmap(env.reset)(jax.random.split(reset_key, POLICIES))
     agents = jax.vmap(lambda k: initial_agent(config, nets, jax.tree.map(lambda x: x[0], obs), k))(
         jax.random.split(init_key, POLICIES))
-    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
+    position = path_position(env_state)
     buffer = empty_replay(config, env, nets, jax.tree.map(lambda x: x[0], obs), jax.tree.map(lambda x: x[0], env_state))
     period = config.lagrange_every // POLICIES  # in iterations, each a step of both environments
 
@@ -156,8 +164,8 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicP
                            jax.vmap(act)(agents, obs, jax.random.normal(noise_key, shape)))
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, POLICIES), env_state, action)
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state, out.terminated)
-        received, flipped = jax.vmap(corrupt, (0, 0, None))(corruption_draws(draw_key, (POLICIES,)), true_term, params)
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(heuristic_params, env_state, out.next_state, out.terminated)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(corruption_draws(draw_key, (POLICIES,)), true_term, heuristic_params)
         stored = jax.vmap(lambda s, o, a, step, f: transition(config, nets, s, o, a, step, f))(
             env_state, obs, action, out, received)
         for k in range(POLICIES):
@@ -168,8 +176,8 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicP
             batch_keys = jax.random.split(jax.random.fold_in(batch_key, k), POLICIES)
 
             def sample(key):
-                batch, term = sampled_batch(config, env, heuristic, params, nets, buffer, key)
-                return batch._replace(reward=jnp.stack([batch.reward, params.scale * term], -1))
+                batch, term = sampled_batch(config, env, heuristic, heuristic_params, nets, buffer, key)
+                return batch._replace(reward=jnp.stack([batch.reward, heuristic_params.scale * term], -1))
 
             batches = jax.vmap(sample)(batch_keys)
             return jax.vmap(learn, in_axes=(None, 0, 0, 0, None, 0, 0))(
@@ -193,26 +201,26 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, params: HeuristicP
         carry = (agents, buffer, out.state, out.obs, jnp.where(done, 0.0, episode_return), multiplier, window)
         return carry, trace
 
-    def train_block(carry, block):
-        *learning, best = carry
+    def train_block(learning, block):
         per_block = config.eval_every // POLICIES
-        learning, trace = jax.lax.scan(env_step, tuple(learning), block * per_block + jnp.arange(per_block))
-        pi = jax.tree.map(lambda x: x[0], learning[0])
-        best, out = evaluated_block(env, heuristic, params, nets, config, pi, jax.random.fold_in(eval_key, block),
-                                    (block + 1) * config.eval_every, best, trace, position)
-        progress.advance(config.eval_every)
-        out["records"] = {**block_records(trace, learning[5].alpha, pi.log_alpha),
-                          "train/updates": pi.critic_opt[0].count}  # pi's critic steps so far, read off Adam
-        return (*learning, best), out
+        learning, trace = jax.lax.scan(env_step, learning, block * per_block + jnp.arange(per_block))
+        pi = pi_of(learning[0])
+        records = {**block_records(trace, learning[5].alpha, pi.log_alpha),
+                   "train/updates": pi.critic_opt[0].count}  # pi's critic steps so far, read off Adam
+        return learning, block_outputs(env, trace, records)
 
-    pi = jax.tree.map(lambda x: x[0], agents)
-    unevaluated = Checkpoint(jnp.float32(-1), jnp.float32(-jnp.inf), 0, pi.actor, pi.critic["encoder"])
+    def pi_of(agents):
+        return jax.tree.map(lambda x: x[0], agents)
+
     window = Window(jnp.zeros(POLICIES), jnp.zeros(POLICIES, jnp.int32))
-    carry = (agents, buffer, env_state, obs, jnp.zeros(POLICIES), initial_multiplier(config), window, unevaluated)
-    blocks = config.total_timesteps // config.eval_every
-    (agents, *_, best), out = jax.lax.scan(train_block, carry, jnp.arange(blocks))
-    return {**run_records(env, heuristic, params, nets, config, best, out, test_key, position),
-            **sac_policy_outputs(config, jax.tree.map(lambda x: x[0], agents), best, eval_key)}
+    setup = Setup(config, env, heuristic, heuristic_params, sac_act, position=position)
+    schedule = Schedule(config.total_timesteps // config.eval_every, config.eval_every, config.eval_every)
+    (agents, *_), best, blocks, evaluations = train_and_evaluate(
+        setup, schedule, train_block, lambda learning: policy_params(pi_of(learning[0])),
+        (agents, buffer, env_state, obs, jnp.zeros(POLICIES), initial_multiplier(config), window), eval_key,
+        progress)
+    return {**run_records(setup, schedule, best, blocks, evaluations, test_key),
+            **run_outputs(policy_params(pi_of(agents)), config.total_timesteps, best, eval_key)}
 
 
 def block_records(trace: dict, alpha: jax.Array, log_temperature: jax.Array) -> dict[str, jax.Array]:

@@ -21,7 +21,10 @@ loss only, the actor sees its features with gradients stopped, and the target cr
 encoder. Images are not stored: each sampled transition's are redrawn from its states, which keeps a
 transition at about 140 bytes instead of 75 kB.
 
-Layers keep flax's default initialisation, as CleanRL's JAX ports do, rather than PyTorch's.
+Layers keep flax's default initialisation, as CleanRL's JAX ports do, rather than PyTorch's. The run
+skeleton (``heurl.algos.skeleton``) evaluates the mean action every ``eval_every`` steps and tests the
+best checkpoint; this module gives it a block of training steps, ``act`` and ``value`` (the smaller
+twin critic at the mean action, so a stored policy keeps its critics beside its actor).
 """
 
 from __future__ import annotations
@@ -38,19 +41,16 @@ from flax import struct
 
 from heurl.algos import replay_buffer as replay
 from heurl.algos.networks import DrQEncoder
-from heurl.algos.policy_episodes import evaluate
-from heurl.algos.trained_policy import policy_outputs
-from heurl.algos.records import evaluation_records
+from heurl.algos.skeleton import (Checkpoint, Policy, Schedule, Setup, evaluation_outputs, path_position,
+                                  run_outputs, test_records, train_and_evaluate)
 from heurl.envs.core import AutoResetStep, Environment, step_autoreset
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
 from heurl.hyperparameters import hyperparameters, param
-from heurl.study import progress
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
-PATH_EPISODES = 3  # evaluation episodes per checkpoint whose paths are kept
 
 
 @hyperparameters
@@ -319,24 +319,24 @@ def empty_replay(config: SACConfig, env: Environment, nets: Networks, obs, state
     return replay.empty_buffer(jax.eval_shape(example), config.buffer_size)
 
 
-def learner_batch(config: SACConfig, env, heuristic, params: HeuristicParams, nets: Networks,
+def learner_batch(config: SACConfig, env, heuristic, heuristic_params: HeuristicParams, nets: Networks,
                   buffer: replay.ReplayBuffer, key: jax.Array) -> Batch:
     """A uniform sample of the buffer with the learner's reward formed and map images redrawn."""
-    batch, received = sampled_batch(config, env, heuristic, params, nets, buffer, key)
-    return batch._replace(reward=batch.reward + params.scale * received)
+    batch, received = sampled_batch(config, env, heuristic, heuristic_params, nets, buffer, key)
+    return batch._replace(reward=batch.reward + heuristic_params.scale * received)
 
 
-def sampled_batch(config: SACConfig, env, heuristic, params: HeuristicParams, nets: Networks,
+def sampled_batch(config: SACConfig, env, heuristic, heuristic_params: HeuristicParams, nets: Networks,
                   buffer: replay.ReplayBuffer, key: jax.Array) -> tuple[Batch, jax.Array]:
     """A uniform sample of the buffer, map images redrawn, with the task reward alone, and the
     (possibly corrupted, unscaled) heuristic term of each sampled transition."""
     sample_key, draw_key = jax.random.split(key)
     t = replay.sample(buffer, sample_key, config.batch_size)
     if config.heuristic_at == "replay":
-        term = jax.vmap(lambda s, s2, end: heuristic.term(params, s, s2, end))(
+        term = jax.vmap(lambda s, s2, end: heuristic.term(heuristic_params, s, s2, end))(
             t.state, t.next_state, t.terminated)
         draws = corruption_draws(draw_key, (config.batch_size,))
-        received, _ = jax.vmap(lambda u, f: corrupt(u, f, params))(draws, term)
+        received, _ = jax.vmap(lambda u, f: corrupt(u, f, heuristic_params))(draws, term)
     else:
         received = t.heuristic
     obs, next_obs = t.obs, t.next_obs
@@ -346,28 +346,27 @@ def sampled_batch(config: SACConfig, env, heuristic, params: HeuristicParams, ne
     return Batch(obs, t.action, t.reward, t.terminated, next_obs), received
 
 
-def policy(nets: Networks, actor, encoder, stochastic):
-    """``act(key, obs)`` for evaluation: a sample, or at ``stochastic`` 0 the mean action tanh(mean)."""
-    def act(key, obs):
-        noise = stochastic * jax.random.normal(key, nets.action_scale.shape)
-        action, _ = nets.sample(actor, nets.features(encoder, obs), noise)
-        return action
-    return act
+def act(policy: Policy, obs, key: jax.Array, deterministic) -> jax.Array:
+    """A sample of the actor, or where ``deterministic`` the mean action tanh(mean) (zero noise)."""
+    nets = networks_for(policy.env)
+    noise = jnp.where(deterministic, 0.0, 1.0) * jax.random.normal(key, nets.action_scale.shape)
+    action, _ = nets.sample(policy.params["actor"], nets.features(policy.params.get("encoder"), obs), noise)
+    return action
 
 
-class Checkpoint(NamedTuple):
-    success_rate: jax.Array
-    shaped_return: jax.Array  # error-free: task return plus the true heuristic
-    x: jax.Array  # environment steps when it was evaluated
-    actor: Any
-    encoder: Any
+def value(policy: Policy, obs, streams: int = 0) -> jax.Array:
+    """V(s) as the actor's soft critics see it: the smaller twin's value at the mean action (no entropy
+    term); with reward ``streams``, the task stream's (stream 0)."""
+    nets = networks_for(policy.env, streams)
+    features = nets.features(policy.params.get("encoder"), obs)
+    action, _ = nets.sample(policy.params["actor"], features, jnp.zeros(jnp.shape(features)[:-1] + nets.action_scale.shape))
+    q = nets.q_values(policy.params["q"], features, action).min(0)
+    return q[..., 0] if streams else q
 
 
-def better_checkpoint(best: Checkpoint, new: Checkpoint) -> Checkpoint:
-    """The higher success rate, ties broken by the higher error-free shaped return, then the earlier."""
-    better = (new.success_rate > best.success_rate) | (
-        (new.success_rate == best.success_rate) & (new.shaped_return > best.shaped_return))
-    return jax.tree.map(lambda n, b: jnp.where(better, n, b), new, best)
+def policy_params(agent: AgentState) -> dict:
+    """What a SAC policy keeps: the actor, the image encoder (None without an image) and the twin critics."""
+    return dict(actor=agent.actor, encoder=agent.critic["encoder"], q=agent.critic["q"])
 
 
 def block_records(trace: dict, log_alpha: jax.Array) -> dict[str, jax.Array]:
@@ -384,9 +383,9 @@ def block_records(trace: dict, log_alpha: jax.Array) -> dict[str, jax.Array]:
     }
 
 
-def train(config: SACConfig, env: Environment, heuristic, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train one agent; return its evaluation, training and test records as arrays.
+def train(config: SACConfig, env: Environment, heuristic, heuristic_params: HeuristicParams,
+          key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train one agent in the run skeleton; return its evaluation, training and test records as arrays.
 
     ``eval/*``: one entry per evaluation every ``eval_every`` steps (mean action). ``train/*``: one
     per evaluation block (episodic task return of the training episodes that ended in it, heuristic
@@ -400,7 +399,7 @@ def train(config: SACConfig, env: Environment, heuristic, params: HeuristicParam
     init_key, reset_key, train_key, eval_key, test_key = jax.random.split(key, 5)
     obs, env_state = env.reset(reset_key)
     agent = initial_agent(config, nets, obs, init_key)
-    position = (lambda s: s.ball_xy) if hasattr(env_state, "ball_xy") else None
+    position = path_position(env_state)
     buffer = empty_replay(config, env, nets, obs, env_state)
     # Runs vmapped together update one after another: one run's activations stay in the core's cache,
     # which is worth more than batching their 256x256 matrix products (5-15% less CPU time at 8 runs).
@@ -419,13 +418,13 @@ def train(config: SACConfig, env: Environment, heuristic, params: HeuristicParam
         random_action = nets.action_bias + nets.action_scale * uniform
         action = jnp.where(step < config.learning_starts, random_action, policy_action)
         out = step_autoreset(env, env_key, env_state, action)
-        true_term = heuristic.term(params, env_state, out.next_state, out.terminated)
-        received, flipped = corrupt(corruption_draws(draw_key), true_term, params)
+        true_term = heuristic.term(heuristic_params, env_state, out.next_state, out.terminated)
+        received, flipped = corrupt(corruption_draws(draw_key), true_term, heuristic_params)
         buffer = replay.insert(buffer, transition(config, nets, env_state, obs, action, out, received), True)
         agent = jax.lax.cond(
             step > config.learning_starts,
-            lambda a: learn(config, a, learner_batch(config, env, heuristic, params, nets, buffer, batch_key),
-                            update_key, step),
+            lambda a: learn(config, a, learner_batch(config, env, heuristic, heuristic_params, nets, buffer,
+                                                     batch_key), update_key, step),
             lambda a: a, agent)
         episode_return = episode_return + out.reward
         done = out.terminated | out.truncated
@@ -435,66 +434,29 @@ def train(config: SACConfig, env: Environment, heuristic, params: HeuristicParam
             trace["position"] = position(out.next_state)
         return (agent, buffer, out.state, out.obs, jnp.where(done, 0.0, episode_return)), trace
 
-    def train_block(carry, block):
-        *learning, best = carry
+    def train_block(learning, block):
         steps = block * config.eval_every + jnp.arange(config.eval_every)
-        learning, trace = jax.lax.scan(env_step, tuple(learning), steps)
-        agent = learning[0]
-        best, out = evaluated_block(env, heuristic, params, nets, config, agent, jax.random.fold_in(eval_key, block),
-                                    (block + 1) * config.eval_every, best, trace, position)
-        progress.advance(config.eval_every)
-        out["records"] = block_records(trace, agent.log_alpha)
-        return (*learning, best), out
+        learning, trace = jax.lax.scan(env_step, learning, steps)
+        return learning, block_outputs(env, trace, block_records(trace, learning[0].log_alpha))
 
-    unevaluated = Checkpoint(jnp.float32(-1), jnp.float32(-jnp.inf), 0, agent.actor, agent.critic["encoder"])
-    carry = (agent, buffer, env_state, obs, jnp.float32(0.0), unevaluated)
-    blocks = config.total_timesteps // config.eval_every
-    (agent, *_, best), out = jax.lax.scan(train_block, carry, jnp.arange(blocks))
-    return {**run_records(env, heuristic, params, nets, config, best, out, test_key, position),
-            **sac_policy_outputs(config, agent, best, eval_key)}
+    setup = Setup(config, env, heuristic, heuristic_params, act, position=position)
+    schedule = Schedule(config.total_timesteps // config.eval_every, config.eval_every, config.eval_every)
+    (agent, *_), best, blocks, evaluations = train_and_evaluate(
+        setup, schedule, train_block, lambda learning: policy_params(learning[0]),
+        (agent, buffer, env_state, obs, jnp.float32(0.0)), eval_key, progress)
+    return {**run_records(setup, schedule, best, blocks, evaluations, test_key),
+            **run_outputs(policy_params(agent), config.total_timesteps, best, eval_key)}
 
 
-def sac_policy_outputs(config: SACConfig, agent: AgentState, best: Checkpoint,
-                       eval_key) -> dict[str, jax.Array]:
-    """The final and best actors with their image encoders (``trained_policy.policy_outputs``)."""
-    return policy_outputs(dict(actor=agent.actor, encoder=agent.critic["encoder"]), config.total_timesteps,
-                          dict(actor=best.actor, encoder=best.encoder), best.x, eval_key)
-
-
-def evaluated_block(env, heuristic, params, nets: Networks, config: SACConfig, agent: AgentState, key, x,
-                    best: Checkpoint, trace: dict, position) -> tuple[Checkpoint, dict]:
-    """The mean action's evaluation after a block of training: the best checkpoint so far, and the
-    block's outputs (``totals``, and paths where there are positions)."""
-    encoder = agent.critic["encoder"]
-    totals, paths = evaluate(env, heuristic, params, key, policy(nets, agent.actor, encoder, 0.0),
-                             config.eval_episodes, position)
-    best = better_checkpoint(best, Checkpoint(totals["success"].mean(),
-                                              (totals["task_return"] + totals["true_heuristic"]).mean(),
-                                              x, agent.actor, encoder))
-    out = dict(totals=totals)
-    if position is not None:
-        out["eval_path"] = paths[:PATH_EPISODES]
-        out["train_path"] = trace["position"][-env.max_episode_steps:]
-    return best, out
-
-
-def run_records(env, heuristic, params, nets: Networks, config: SACConfig, best: Checkpoint, out: dict, key,
-                position) -> dict[str, jax.Array]:
-    """The run's records from its blocks' outputs (``out``, stacked) and the best checkpoint's tests."""
-    # Both test protocols in one vmapped call: the mean action is the sample at zero noise.
-    tests, test_paths = jax.vmap(lambda stochastic, k: evaluate(
-        env, heuristic, params, k, policy(nets, best.actor, best.encoder, stochastic), config.test_episodes,
-        position))(jnp.array([1.0, 0.0]), jax.random.split(key))
-    blocks = config.total_timesteps // config.eval_every
-    records = {
-        **evaluation_records((jnp.arange(blocks) + 1) * config.eval_every, out["totals"]),
-        **out["records"],
-        "best/x": best.x,
-    }
-    for i, protocol in enumerate(("test_stochastic", "test_mean")):
-        records.update(evaluation_records(best.x, {k: v[i] for k, v in tests.items()}, protocol))
-        if position is not None:
-            records[f"{protocol}/path"] = test_paths[i]
-    if position is not None:
-        records.update({"eval/path": out["eval_path"], "train/path": out["train_path"]})
+def block_outputs(env, trace: dict, records: dict) -> dict[str, jax.Array]:
+    """A block's training records, and where there are positions the last episode's worth of them."""
+    if "position" in trace:
+        return {**records, "train/path": trace["position"][-env.max_episode_steps:]}
     return records
+
+
+def run_records(setup: Setup, schedule: Schedule, best: Checkpoint, blocks: dict, evaluations: dict,
+                key: jax.Array) -> dict[str, jax.Array]:
+    """The run's records: its evaluations, its blocks' training records and the best checkpoint's tests."""
+    return {**evaluation_outputs(schedule, evaluations), **blocks,
+            **test_records(setup, best, key, setup.config.test_episodes)}
