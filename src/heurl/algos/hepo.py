@@ -7,7 +7,7 @@ at the same time. Its Lagrangian (1 + alpha) J(pi) + H(pi) - alpha J(pi_H) gives
 (1 + alpha) A_J + A_H and alpha the gradient J(pi) - J(pi_H).
 
 Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks, GAE, clipped losses,
-Adam, normalization; the run around them is ``ppo_skeleton``'s, as PPO's) with two values, one per
+Adam, normalization; the run around them is the run skeleton's, ``heurl.algos.skeleton``, as PPO's) with two values, one per
 reward stream: stream 0 (the task value) and stream 1 (the heuristic value), two heads of its critic
 MLP (the HEPO code's default keeps both heads on one trunk; ``separate_critics`` gives each its own
 MLP, its ``separate: True``, at 1.5x the network cost). "Critic" below means the value head of one
@@ -107,17 +107,17 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from heurl.algos import ppo
 from heurl.algos.normalization import return_stats, scaled_rewards
-from heurl.algos.policy_episodes import evaluate
-from heurl.algos.ppo import (Agent, PPOConfig, action_distribution, clipped_surrogate_loss, gae_advantages,
-                             next_state_values, value_loss, with_vector_observations)
-from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
-                                      after_evaluation, annealed_adam, best_checkpoint, block_averages,
-                                      empty_block, empty_recent_path, episode_task_returns,
-                                      evaluation_schedule, final_test_records, first_obs_stats,
-                                      no_checkpoint, path_position, prepared, prepared_step, record_buffers,
-                                      trained_outputs, updated_recent_path)
+from heurl.algos.ppo import (PPOConfig, agent_of, clipped_surrogate_loss, gae_advantages, next_state_values,
+                             seen, value_loss)
+from heurl.algos.ppo_parts import (Block, accumulated, annealed_adam, block_averages, empty_block,
+                                   empty_recent_path, episode_task_returns, first_obs_stats, prepared,
+                                   prepared_step, updated_recent_path)
+from heurl.algos.skeleton import (Policy, Schedule, Setup, evaluation_outputs, path_position, run_outputs,
+                                  test_records, train_and_evaluate)
 from heurl.envs.core import Environment, step_autoreset
+from heurl.envs.one_hot import with_vector_observations
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
@@ -305,6 +305,21 @@ def batch_normalized(advantages) -> jax.Array:
     return (advantages - flat.mean(0)) / (flat.std(0, ddof=1) + 1e-8)
 
 
+# --- Acting: pi, the policy a method delivers --------------------------------------------------------
+
+def act(policy: Policy, obs, key: jax.Array, deterministic) -> jax.Array:
+    """pi's action, as PPO's (``ppo.act``) with both critics in its network."""
+    return ppo.act(policy, obs, key, deterministic, critics=2)
+
+
+def value(policy: Policy, obs) -> jax.Array:
+    """pi's stream-0 critic: the task reward's value for hepo, hepo_pbrs, eipo, j_plus_h and j_only (the
+    learned reference of "right" the heuristic assessment compares with); the shaped task stream's for
+    pbrs and hurl, and zero's for h_only (its stream 0 has no reward)."""
+    agent, _ = agent_of(policy.config, policy.env, critics=2)
+    return agent.apply(policy.params["agent"], seen(policy, obs))[2][..., 0]
+
+
 # --- Training ----------------------------------------------------------------------------------------
 
 class Transition(NamedTuple):
@@ -337,21 +352,16 @@ class Runner(NamedTuple):
     stage: jax.Array  # EIPO: which policy collects; else unused
     stage_score: jax.Array  # EIPO: the stage objective's mean raw U in the stage's previous iteration
     block: Block  # finished_return, episodes and steps: [policies]
-    best: Checkpoint  # of pi
-    records: dict
 
 
-def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train pi (and its reference); return pi's evaluation, training and test records as arrays."""
+def train(config: HEPOConfig, env: Environment, heuristic, heuristic_params: HeuristicParams,
+          key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train pi (and its reference) in the run skeleton; return pi's evaluation, training and test records
+    as arrays."""
     num_envs, num_steps, policies = config.num_envs, config.num_steps, config.num_policies
     method = config.method
-    schedule = evaluation_schedule(config)
-    env = with_vector_observations(env)
-    distribution = action_distribution(env.action_space)
-    agent = Agent(distribution.num_outputs, distribution.discrete, critics=2,
-                  separate_critics=config.separate_critics)
-    policy = acting_policy(config, agent, distribution)
+    task_env, env = env, with_vector_observations(env)
+    agent, distribution = agent_of(config, env, critics=2)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(
         key, 7)
 
@@ -385,14 +395,14 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         log_probs = jax.vmap(distribution.log_prob, in_axes=(0, 0, None))(heads, log_stds, action)
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state,
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(heuristic_params, env_state, out.next_state,
                                                               out.terminated)
-        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, heuristic_params)
         guidance = received
         if potential is not None:
             guidance = jax.vmap(corrupt, (0, 0, None))(draws, jax.vmap(
                 lambda s, s2, t: potential_guidance(method, potential, s, s2, t, config.gamma))(
-                    env_state, out.next_state, out.terminated), params)[0]
+                    env_state, out.next_state, out.terminated), heuristic_params)[0]
         done = out.terminated | out.truncated
         obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_values = apply_all(agents, final_obs)[2]
@@ -452,12 +462,12 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
                                     runner.episode_task_return, behaviour), (step_keys, draws))
 
         # the two reward streams, each normalized on its own
-        h = params.scale * rollout.received_heuristic
+        h = heuristic_params.scale * rollout.received_heuristic
         previous_h = jnp.concatenate([runner.previous_h[None], jnp.where(rollout.done[:-1], 0.0, h[:-1])])
         terminated = rollout.terminated.astype(jnp.float32)
         lam = hurl_lambda(config, i) if method == "hurl" else jnp.float32(1.0)
         discount = lam * config.gamma  # HuRL discounts with lambda gamma; every other method with gamma
-        guidance = None if potential is None else params.scale * rollout.received_guidance
+        guidance = None if potential is None else heuristic_params.scale * rollout.received_guidance
         raw_streams = reward_streams(method, rollout.task_reward, h, previous_h, terminated, config.gamma,
                                      lam, guidance)
         streams, ret_stats = raw_streams, runner.return_stats
@@ -521,25 +531,21 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
         previous_h_end = jnp.where(rollout.done[-1], 0.0, h[-1])
         runner = Runner(agents, opt_states, env_state, obs, obs_stats, ret_stats, episode_task_return,
                         updated_recent_path(runner.recent_path, path), previous_h_end, alpha, alpha_opt,
-                        stage, stage_score, block, runner.best, runner.records)
-        runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block((policies,)))
+                        stage, stage_score, block)
         return runner, None
 
     def pi_of(agents):
         return jax.tree.map(lambda x: x[0], agents)
 
-    def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
-        k, x = schedule.checkpoint_of[i], (i + 1) * config.batch_size
-        pi = pi_of(runner.agents)
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
-                                 policy(pi, runner.obs_stats, deterministic=True), config.eval_episodes,
-                                 position)
-        best = best_checkpoint(runner.best, pi, runner.obs_stats, totals, x)
-        entries = {"x": x, "totals": totals, **block_records(runner.block, runner.alpha)}
+    def at_evaluation(runner: Runner) -> tuple[dict, Runner]:
+        """The training records since the last evaluation; the runner with its sums restarted."""
+        entries = block_records(runner.block, runner.alpha)
         if position is not None:
-            entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
             entries["train/path"] = runner.recent_path
-        return entries, best
+        return entries, runner._replace(block=empty_block((policies,)))
+
+    def policy_of(runner: Runner) -> dict:
+        return {"agent": pi_of(runner.agents), "obs_stats": runner.obs_stats}
 
     def block_records(block: Block, alpha) -> dict:
         returns = episode_task_returns(block)
@@ -557,12 +563,10 @@ def train(config: HEPOConfig, env: Environment, heuristic, params: HeuristicPara
                     empty_recent_path(position, env.max_episode_steps), jnp.zeros(num_envs, jnp.float32),
                     jnp.float32(config.initial_alpha),
                     optax.adam(config.alpha_lr).init(jnp.float32(config.initial_alpha)), jnp.int32(MAX_STAGE),
-                    jnp.float32(-jnp.inf), empty_block((policies,)),
-                    no_checkpoint(pi_of(agent_params), obs_stats), {})
-    runner = runner._replace(records=record_buffers(evaluated, runner, schedule))
-    runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
-
-    pi = pi_of(runner.agents)
-    out = trained_outputs(config, runner.records, pi, runner.obs_stats, runner.best, eval_key)
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best,
-                                        config.test_episodes, position)}
+                    jnp.float32(-jnp.inf), empty_block((policies,)))
+    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position, path_dtype=jnp.float16)
+    schedule = Schedule(config.num_iterations, config.batch_size, config.eval_every)
+    runner, best, _, evaluations = train_and_evaluate(setup, schedule, iteration, policy_of, runner, eval_key,
+                                                      progress, at_evaluation)
+    return {**evaluation_outputs(schedule, evaluations), **test_records(setup, best, test_key, config.test_episodes),
+            **run_outputs(policy_of(runner), config.num_iterations * config.batch_size, best, eval_key)}

@@ -40,31 +40,29 @@ mean action plays ``eval_episodes`` episodes; the parameters with the best evalu
 rate, ties broken by the error-free shaped return) are kept and, after training, play
 ``test_episodes`` episodes with the stochastic policy and as many with the mean action (the
 paper's Fig. 7). CleanRL's ``target_kl`` early stop (off by default there) is not implemented. That
-schedule, what the networks see, the optimizer, the records and the outputs are ``ppo_skeleton``'s,
-which HEPO's trainer shares.
+schedule, the evaluations, the tests and the outputs are the run skeleton's (``heurl.algos.skeleton``),
+which gets this module's ``iteration``, ``act`` and ``value`` (the critic); what the networks see, the
+optimizer and the training records are ``ppo_parts``', which HEPO's trainer shares.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 import optax
 
-from heurl.algos.networks import DrQEncoder, orthogonal
+from heurl.algos.distributions import action_distribution
+from heurl.algos.networks import Agent
 from heurl.algos.normalization import RunningMeanStd, return_stats, scaled_rewards
-from heurl.algos.policy_episodes import evaluate
-from heurl.algos.ppo_skeleton import (PATH_EPISODES, Block, Checkpoint, accumulated, acting_policy,
-                                      after_evaluation, annealed_adam, best_checkpoint, block_averages,
-                                      empty_block, empty_recent_path, episode_task_returns,
-                                      evaluation_schedule, final_test_records, first_obs_stats,
-                                      no_checkpoint, path_position, prepared, prepared_step, record_buffers,
-                                      trained_outputs, updated_recent_path)
-from heurl.envs.core import AutoResetStep, Box, Discrete, Environment, step_autoreset
-from heurl.envs.point_maze import MapObservation
+from heurl.algos.ppo_parts import (Block, accumulated, annealed_adam, block_averages, empty_block,
+                                   empty_recent_path, episode_task_returns, first_obs_stats, prepared,
+                                   prepared_step, updated_recent_path)
+from heurl.algos.skeleton import (Policy, Schedule, Setup, evaluation_outputs, path_position, run_outputs,
+                                  test_records, train_and_evaluate)
+from heurl.envs.core import Discrete, Environment, step_autoreset
+from heurl.envs.one_hot import one_hot, with_vector_observations
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
@@ -164,158 +162,39 @@ def normalized_advantages(advantages) -> jax.Array:
     return (advantages - advantages.mean()) / (advantages.std(ddof=1) + 1e-8)
 
 
-def gaussian_log_prob(mean, log_std, action) -> jax.Array:
-    """Log density of a diagonal Gaussian, summed over the action's dimensions."""
-    z = (action - mean) / jnp.exp(log_std)
-    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * jnp.log(2.0 * jnp.pi), axis=-1)
+# --- Acting ------------------------------------------------------------------------------------------
+
+def agent_of(config, env: Environment, critics: int = 1) -> tuple[Agent, object]:
+    """The agent network of a run on ``env`` and its action distribution (HEPO's has two critics)."""
+    distribution = action_distribution(env.action_space)
+    agent = Agent(distribution.num_outputs, distribution.discrete, critics=critics,
+                  separate_critics=getattr(config, "separate_critics", False))
+    return agent, distribution
 
 
-def gaussian_entropy(log_std) -> jax.Array:
-    return jnp.sum(0.5 + 0.5 * jnp.log(2.0 * jnp.pi) + log_std, axis=-1)
+def seen(policy: Policy, obs):
+    """``obs`` of the task as the policy's networks see it: one-hot if a cell, normalized (if norm_obs)."""
+    space = policy.env.observation_space
+    if isinstance(space, Discrete):
+        obs = one_hot(obs, space.n)
+    stats = policy.params["obs_stats"]
+    stats = stats if isinstance(stats, RunningMeanStd) else RunningMeanStd(**stats)  # a stored policy's dict
+    return prepared(policy.config, stats, obs)
 
 
-def categorical_log_prob(logits, action) -> jax.Array:
-    """Log-probability of integer ``action`` under softmax(``logits``), torch's Categorical.log_prob."""
-    log_p = jax.nn.log_softmax(logits, axis=-1)
-    return jnp.take_along_axis(log_p, action[..., None].astype(jnp.int32), axis=-1)[..., 0]
+def act(policy: Policy, obs, key: jax.Array, deterministic, critics: int = 1) -> jax.Array:
+    """The mean action (the mode of the categorical) where ``deterministic``, else a sample, as the
+    environment executes it; ``policy.params`` are ``{"agent", "obs_stats"}``."""
+    agent, distribution = agent_of(policy.config, policy.env, critics)
+    head, log_std, _ = agent.apply(policy.params["agent"], seen(policy, obs))
+    action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
+    return distribution.executed(action)
 
 
-def categorical_entropy(logits) -> jax.Array:
-    log_p = jax.nn.log_softmax(logits, axis=-1)
-    return -jnp.sum(jnp.exp(log_p) * log_p, axis=-1)
-
-
-class Gaussian:
-    """A diagonal Gaussian over a ``Box``: the network's head is the mean, beside a free log-std."""
-
-    discrete = False
-
-    def __init__(self, space):
-        self.num_outputs = int(np.prod(space.shape))
-        self.low, self.high = space.low, space.high
-
-    def sample(self, key, head, log_std):
-        return head + jnp.exp(log_std) * jax.random.normal(key, head.shape)
-
-    def mode(self, head, log_std):
-        return head
-
-    def log_prob(self, head, log_std, action):
-        return gaussian_log_prob(head, log_std, action)
-
-    def entropy(self, head, log_std):
-        return gaussian_entropy(log_std)  # the log-std is state-independent: one entropy for the batch
-
-    def executed(self, action):
-        """What the environment gets: CleanRL's ClipAction wrapper."""
-        return jnp.clip(action, self.low, self.high)
-
-
-class Categorical:
-    """A categorical distribution over a ``Discrete`` space: the network's head is the logits."""
-
-    discrete = True
-
-    def __init__(self, space):
-        self.num_outputs = int(space.n)
-
-    def sample(self, key, head, log_std):
-        return jax.random.categorical(key, head)
-
-    def mode(self, head, log_std):
-        return jnp.argmax(head, axis=-1)
-
-    def log_prob(self, head, log_std, action):
-        return categorical_log_prob(head, action)
-
-    def entropy(self, head, log_std):
-        return categorical_entropy(head).mean()
-
-    def executed(self, action):
-        return action
-
-
-def action_distribution(space) -> Gaussian | Categorical:
-    return Categorical(space) if isinstance(space, Discrete) else Gaussian(space)
-
-
-class OneHotObservations:
-    """An environment whose ``Discrete`` observations become one-hot vectors, the input of the MLPs."""
-
-    def __init__(self, env):
-        self.env = env
-        self.observation_space = Box(0.0, 1.0, (env.observation_space.n,))
-
-    def __getattr__(self, name):
-        return getattr(self.env, name)
-
-    def reset(self, key):
-        obs, state = self.env.reset(key)
-        return self._one_hot(obs), state
-
-    def step(self, key, state, action):
-        obs, *rest = self.env.step(key, state, action)
-        return (self._one_hot(obs), *rest)
-
-    def step_autoreset(self, key, state, action) -> AutoResetStep:
-        """The wrapped environment's (fused where it has one: heurl.envs.core), one-hot."""
-        out = step_autoreset(self.env, key, state, action)
-        return out._replace(obs=self._one_hot(out.obs), next_obs=self._one_hot(out.next_obs))
-
-    def _one_hot(self, obs):
-        return jax.nn.one_hot(obs, self.observation_space.shape[0], dtype=jnp.float32)
-
-
-def with_vector_observations(env):
-    return OneHotObservations(env) if isinstance(env.observation_space, Discrete) else env
-
-
-# --- Networks ----------------------------------------------------------------------------------------
-
-class MLP(nn.Module):
-    """CleanRL's 64-64 tanh network with orthogonal init (sqrt 2; the head's own scale), zero biases."""
-
-    features: int
-    head_scale: float
-
-    @nn.compact
-    def __call__(self, x):
-        def dense(width, scale):
-            return nn.Dense(width, kernel_init=orthogonal(scale), bias_init=nn.initializers.zeros)
-
-        x = jnp.tanh(dense(64, np.sqrt(2.0))(x))
-        x = jnp.tanh(dense(64, np.sqrt(2.0))(x))
-        return dense(self.features, self.head_scale)(x)
-
-
-class Agent(nn.Module):
-    """Separate actor and critic MLPs. Continuous actions: the actor gives the mean, beside a
-    state-independent log-std, initially 0. Discrete actions: the actor gives the logits (CleanRL's
-    ``ppo.py``), and the log-std is None. ``critics > 1`` gives one value per reward stream, stacked on
-    the last axis (HEPO's task and heuristic values): as heads of the one critic MLP, or with
-    ``separate_critics`` each from a critic MLP of its own (the HEPO code's ``separate`` option)."""
-
-    action_dim: int
-    discrete: bool = False
-    critics: int = 1
-    separate_critics: bool = False
-
-    @nn.compact
-    def __call__(self, obs):
-        x = (jnp.concatenate([obs.vector, DrQEncoder()(obs.image)], -1) if isinstance(obs, MapObservation)
-             else obs)
-        if self.critics == 1:
-            value = MLP(1, 1.0, name="critic")(x)[..., 0]
-        elif self.separate_critics:
-            value = jnp.stack([MLP(1, 1.0, name="critic" if i == 0 else f"critic_{i}")(x)[..., 0]
-                               for i in range(self.critics)], axis=-1)
-        else:
-            value = MLP(self.critics, 1.0, name="critic")(x)
-        if self.discrete:
-            return MLP(self.action_dim, 0.01, name="actor")(x), None, value
-        mean = MLP(self.action_dim, 0.01, name="actor_mean")(x)
-        log_std = self.param("actor_logstd", nn.initializers.zeros, (self.action_dim,))
-        return mean, log_std, value
+def value(policy: Policy, obs) -> jax.Array:
+    """V(s): the critic's value of ``obs`` (one or a batch)."""
+    agent, _ = agent_of(policy.config, policy.env)
+    return agent.apply(policy.params["agent"], seen(policy, obs))[2]
 
 
 # --- Training ----------------------------------------------------------------------------------------
@@ -343,26 +222,21 @@ class Runner(NamedTuple):
     return_stats: object
     episode_task_return: jax.Array  # [envs]
     recent_path: jax.Array | None  # [max_episode_steps, 2]: env 0's latest positions
-    block: Block
-    best: Checkpoint
-    records: dict  # [checkpoints, ...] buffers filled at each evaluation
+    block: Block  # training sums since the last evaluation
 
 
-def learner_rewards(task_reward, received_heuristic, params: HeuristicParams) -> jax.Array:
+def learner_rewards(task_reward, received_heuristic, heuristic_params: HeuristicParams) -> jax.Array:
     """r' = r + scale * F': the only place where the task reward and the heuristic term meet."""
-    return task_reward + params.scale * received_heuristic
+    return task_reward + heuristic_params.scale * received_heuristic
 
 
-def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParams,
-          key: jax.Array) -> dict[str, jax.Array]:
-    """Train one agent; return its evaluation, training and test records as arrays, and its final and best
-    policies with their observation statistics (``trained_policy.policy_outputs``)."""
+def train(config: PPOConfig, env: Environment, heuristic, heuristic_params: HeuristicParams,
+          key: jax.Array, progress=None) -> dict[str, jax.Array]:
+    """Train one agent in the run skeleton; return its evaluation, training and test records as arrays,
+    and its final and best policies with their observation statistics."""
     num_envs, num_steps = config.num_envs, config.num_steps
-    schedule = evaluation_schedule(config)
-    env = with_vector_observations(env)
-    distribution = action_distribution(env.action_space)
-    agent = Agent(distribution.num_outputs, distribution.discrete)
-    policy = acting_policy(config, agent, distribution)
+    task_env, env = env, with_vector_observations(env)
+    agent, distribution = agent_of(config, env)
     init_key, reset_key, rollout_key, corruption_key, shuffle_key, eval_key, test_key = jax.random.split(
         key, 7)
 
@@ -380,9 +254,9 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         action = distribution.sample(action_key, head, log_std)
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, num_envs), env_state, distribution.executed(action))
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(params, env_state, out.next_state,
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(heuristic_params, env_state, out.next_state,
                                                               out.terminated)
-        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, params)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(draws, true_term, heuristic_params)
         done = out.terminated | out.truncated
         obs_stats, final_obs, next_obs = prepared_step(config, obs_stats, out, done)
         final_value = agent.apply(agent_params, final_obs)[2]
@@ -427,7 +301,7 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
                        runner.episode_task_return),
             (step_keys, draws))
 
-        raw_rewards = learner_rewards(rollout.task_reward, rollout.received_heuristic, params)
+        raw_rewards = learner_rewards(rollout.task_reward, rollout.received_heuristic, heuristic_params)
         rewards, ret_stats = raw_rewards, runner.return_stats
         if config.norm_reward:
             ret_stats, rewards = scaled_rewards(ret_stats, raw_rewards, rollout.terminated, config.gamma)
@@ -447,34 +321,27 @@ def train(config: PPOConfig, env: Environment, heuristic, params: HeuristicParam
         block = accumulated(runner.block, finished_return.sum(), rollout.done.sum(), config.batch_size,
                             raw_rewards, rollout, losses)
         runner = Runner(agent_params, opt_state, env_state, obs, obs_stats, ret_stats, episode_task_return,
-                        updated_recent_path(runner.recent_path, path), block, runner.best, runner.records)
-        runner = after_evaluation(config, schedule, evaluated, runner, i, empty_block())
+                        updated_recent_path(runner.recent_path, path), block)
         return runner, None
 
-    def evaluated(runner: Runner, i) -> tuple[dict, Checkpoint]:
-        """This checkpoint's records, and the best checkpoint so far."""
-        k, x = schedule.checkpoint_of[i], (i + 1) * config.batch_size
-        totals, paths = evaluate(env, heuristic, params, jax.random.fold_in(eval_key, k),
-                                 policy(runner.agent, runner.obs_stats, deterministic=True),
-                                 config.eval_episodes, position)
-        best = best_checkpoint(runner.best, runner.agent, runner.obs_stats, totals, x)
+    def at_evaluation(runner: Runner) -> tuple[dict, Runner]:
+        """The training records since the last evaluation; the runner with its sums restarted."""
         block = runner.block
-        entries = {"x": x, "totals": totals, "train/task_return": episode_task_returns(block),
-                   **block_averages(block)}
+        entries = {"train/task_return": episode_task_returns(block), **block_averages(block)}
         if position is not None:
-            entries["eval/path"] = paths[:PATH_EPISODES].astype(jnp.float16)
             entries["train/path"] = runner.recent_path
-        return entries, best
+        return entries, runner._replace(block=empty_block())
+
+    def policy_of(runner: Runner) -> dict:
+        return {"agent": runner.agent, "obs_stats": runner.obs_stats}
 
     first_obs = prepared(config, obs_stats, raw_obs)
     recent_path = empty_recent_path(position, env.max_episode_steps)
     runner = Runner(agent_params, optimizer.init(agent_params), env_state, first_obs, obs_stats,
-                    return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block(),
-                    no_checkpoint(agent_params, obs_stats), {})
-    runner = runner._replace(records=record_buffers(evaluated, runner, schedule))
-    runner, _ = jax.lax.scan(iteration, runner, jnp.arange(config.num_iterations))
-
-    out = trained_outputs(config, runner.records, runner.agent, runner.obs_stats, runner.best, eval_key)
-    return {**out, **final_test_records(env, heuristic, params, test_key, policy, runner.best,
-                                        config.test_episodes, position)}
-
+                    return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block())
+    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position, path_dtype=jnp.float16)
+    schedule = Schedule(config.num_iterations, config.batch_size, config.eval_every)
+    runner, best, _, evaluations = train_and_evaluate(setup, schedule, iteration, policy_of, runner, eval_key,
+                                                      progress, at_evaluation)
+    return {**evaluation_outputs(schedule, evaluations), **test_records(setup, best, test_key, config.test_episodes),
+            **run_outputs(policy_of(runner), config.num_iterations * config.batch_size, best, eval_key)}
