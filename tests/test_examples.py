@@ -45,6 +45,32 @@ def test_the_example_trains_and_reports_through_the_cli(tmp_path):
     assert float(routes[1][3]) > 0.5  # Expected SARSA learns the corridor with the error-free heuristic
     again = heurl("study", "run", str(EXAMPLE / "study.yaml"), "--out", str(out), "--no-progress")
     assert again.stdout.startswith("0 runs trained, 18 already stored")
+    check_a_user_policy_replays_and_renders(out, tmp_path)
+
+
+def check_a_user_policy_replays_and_renders(out, tmp_path):
+    """The user's algorithm's stored policy, through the CLI from elsewhere: its own evaluation played again
+    gives the stored numbers, and an episode renders; ``value`` is the table-row maximum."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from heurl import Results
+
+    results = Results(out)
+    run_id = next(i for i, r in results.runs.items() if r.record["algorithm"] == "expected_sarsa:EXPECTED_SARSA")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    evaluation = heurl("policy", "evaluate", str(out), run_id[:10], "--policy", "best", cwd=elsewhere)
+    assert evaluation.returncode == 0, evaluation.stderr
+    rows = [line.split() for line in evaluation.stdout.splitlines()[1:]]
+    assert len(rows) == 7 and all(row[1] == row[3] for row in rows), evaluation.stdout  # replayed == stored
+    render = heurl("policy", "render", str(out), run_id[:10], "--out", "episode.png", cwd=elsewhere)
+    assert render.returncode == 0, render.stderr
+    assert (elsewhere / "episode.png").stat().st_size > 0
+    stored = results.policy(run_id)
+    policy = stored.policy_of("best")
+    cells = jnp.arange(stored.build()[0].observation_space.n)
+    np.testing.assert_array_equal(stored.algorithm.value(policy, cells), np.asarray(policy.params["q"]).max(-1))
 
 
 def test_a_user_algorithm_that_breaks_the_contract_is_refused(tmp_path):

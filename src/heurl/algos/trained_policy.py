@@ -1,8 +1,7 @@
 """What every ``train`` returns about the policy it trained, beside its records.
 
-A run returns its final parameters (at the end of training) and its best ones (the checkpoint with
-the highest evaluation success rate, ties broken by the higher error-free shaped return, then the
-earlier), each with the budget ``x`` at which it was taken, and the key its evaluations draw from
+A run returns its final parameters (at the end of training) and its best ones (the run skeleton's
+best checkpoint, ``heurl.algos.skeleton.better_checkpoint``), each with the budget ``x`` at which it was taken, and the key its evaluations draw from
 (checkpoint ``c`` evaluates with ``fold_in(eval_key, c)``), so a stored policy can replay its own
 evaluation. They are flat arrays named ``policy/...`` like the records, so the vmapped program
 stacks them as it stacks the rest; the study layer moves them out of the records into the policy
@@ -11,34 +10,11 @@ store (heurl.study.policies).
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
-
 import jax
 import jax.numpy as jnp
 from flax import serialization, traverse_util
 
 PREFIX = "policy/"
-
-
-class Checkpoint(NamedTuple):
-    params: Any
-    success: jax.Array
-    shaped_return: jax.Array
-    x: jax.Array
-
-
-def unevaluated(params) -> Checkpoint:
-    """A checkpoint every evaluated one beats."""
-    return Checkpoint(params, jnp.float32(-1.0), jnp.float32(-jnp.inf), jnp.int32(0))
-
-
-def better_checkpoint(best: Checkpoint, params, totals: dict, x) -> Checkpoint:
-    """``best``, or the policy ``params`` evaluated with episode ``totals`` at ``x`` if it beats it."""
-    success = totals["success"].mean()
-    shaped_return = (totals["task_return"] + totals["true_heuristic"]).mean()
-    better = (success > best.success) | ((success == best.success) & (shaped_return > best.shaped_return))
-    new = Checkpoint(params, success, shaped_return, jnp.asarray(x, jnp.int32))
-    return jax.tree.map(lambda n, b: jnp.where(better, n, b), new, best)
 
 
 def policy_outputs(final, final_x, best, best_x, eval_key: jax.Array) -> dict[str, jax.Array]:

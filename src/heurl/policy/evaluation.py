@@ -1,6 +1,7 @@
 """``heurl policy evaluate``: a stored policy plays evaluation episodes again.
 
-Without a seed it replays its own stored evaluation, with that evaluation's key and episode count,
+Without a seed it replays its own stored evaluation, with that evaluation's key and episode count and
+through the same function (``heurl.algos.skeleton.Setup.evaluate``, the algorithm's ``act``),
 and gives back the stored numbers (the test checks it for every algorithm): the same episodes, so
 the same successes, lengths and routes, and the same returns up to float32 rounding where XLA fuses
 an environment's arithmetic differently inside the training program than alone (Point Maze's physics,
@@ -15,10 +16,8 @@ from dataclasses import dataclass
 import jax
 import numpy as np
 
-from heurl.algos import discrete_episodes, policy_episodes
 from heurl.algos.records import evaluation_records
 from heurl.errors import ConfigError
-from heurl.policy.acting import acting, discrete_observations
 from heurl.policy.stored import StoredRun
 
 METRICS = ("success_rate", "task_return", "shaped_return", "length", "route_heuristic", "route_other",
@@ -35,20 +34,10 @@ class Evaluation:
 
 
 def episode_totals(run: StoredRun, which: str, key: jax.Array, episodes: int) -> dict:
-    """Per-episode totals of ``episodes`` episodes, drawn as the algorithm's own evaluation draws them."""
-    env, heuristic = run.build()
-    policy = acting(run.spec.algorithm, run.spec.config, env, run.params(which))
-    params = run.spec.heuristic_params
-    if policy.values is not None and discrete_observations(policy.env):
-        def rule(draws, _, obs):
-            return discrete_episodes.greedy_action(draws[1], policy.values(obs))
-
-        def play(k):
-            return discrete_episodes.play_episode(policy.env, heuristic, params, k, rule)[2]
-        return jax.jit(jax.vmap(play))(jax.random.split(key, episodes))
-    def evaluate(k):
-        return policy_episodes.evaluate(policy.env, heuristic, params, k, policy.act, episodes)[0]
-    return jax.jit(evaluate)(key)
+    """Per-episode totals of ``episodes`` episodes, played as the run's own evaluations played them (the
+    run skeleton's ``Setup.evaluate`` with the algorithm's ``act``)."""
+    setup, params = run.setup(), run.policy_of(which).params
+    return jax.jit(lambda k: setup.evaluate(params, k, episodes)[0])(key)
 
 
 def evaluate_policy(run: StoredRun, which: str = "final", episodes: int | None = None,

@@ -28,7 +28,6 @@ from heurl.algos import policy_episodes  # noqa: E402
 from heurl.analysis.trajectories import draw_maze  # noqa: E402
 from heurl.envs.frozen_lake import FrozenLake  # noqa: E402
 from heurl.errors import ConfigError  # noqa: E402
-from heurl.policy.acting import acting  # noqa: E402
 from heurl.policy.stored import StoredRun  # noqa: E402
 from heurl.study.atomic import atomic_write_bytes  # noqa: E402
 
@@ -45,7 +44,7 @@ def rendered_episode(run: StoredRun, which: str = "final",
     A position is the Frozen Lake cell, or Point Maze's ball and goal ``(x, y, goal x, goal y)``; None
     for an environment without a picture."""
     env, heuristic = run.build()
-    policy = acting(run.spec.algorithm, run.spec.config, env, run.params(which))
+    setup, policy = run.setup(), run.policy_of(which)
     key = jax.random.key(seed) if seed is not None else run.evaluation_key(which)
     if key is None:
         raise ConfigError("--seed", f"the {which} policy has no stored evaluation to show", "give a seed")
@@ -53,7 +52,8 @@ def rendered_episode(run: StoredRun, which: str = "final",
         key = jax.random.split(key, run.spec.config.eval_episodes)[0]
     position = picture_position(env)
     totals, path = jax.jit(lambda k: policy_episodes.play_episode(
-        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(key)
+        env, heuristic, run.spec.heuristic_params, k, lambda key, obs: setup.act(policy, obs, key, True),
+        position))(key)
     totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
     steps = int(totals["length"])
     return (None if path is None else np.asarray(path)[:steps + 1]), totals

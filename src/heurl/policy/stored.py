@@ -1,4 +1,7 @@
-"""One stored run of a study directory, with everything needed to act again: its plan, task and policy."""
+"""One stored run of a study directory, with everything needed to act again: its plan, task and policy.
+
+``policy_of(which)`` is the stored policy as its algorithm acts with it (``heurl.algos.skeleton.Policy``),
+``algorithm`` the registered ``Algorithm`` whose ``act`` and ``value`` read it."""
 
 from __future__ import annotations
 
@@ -6,8 +9,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
+from heurl.algos.registry import Algorithm, algorithm
+from heurl.algos.skeleton import Policy, Setup
 from heurl.analysis.results import StudyResults
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
@@ -73,3 +79,24 @@ class StoredRun:
         """The run's environment and heuristic."""
         env = self.task.env.build()
         return env, heuristic_for(self.task.heuristic, env, self.task.env)
+
+    @property
+    def algorithm(self) -> Algorithm:
+        """The algorithm that trained the run (an import path is found beside the study's file)."""
+        return algorithm(self.spec.algorithm, "RUN", folder=self.task.env.folder)
+
+    def policy_of(self, which: str = "final") -> Policy:
+        """The stored ``final`` or ``best`` policy, for its algorithm's ``act`` and ``value``."""
+        env, _ = self.build()
+        return Policy(self.spec.config, env, jax.tree.map(jnp.asarray, self.params(which)))
+
+    def setup(self, position=None) -> Setup:
+        """How the run's evaluations played its policy: the run skeleton's ``Setup`` of its algorithm."""
+        algo = self.algorithm
+        if algo.act is None:
+            raise ConfigError("RUN", f"algorithm {self.spec.algorithm} has no act function to replay a policy with",
+                              "give its Algorithm act(policy, obs, key, deterministic) (docs/extending.md)")
+        env, heuristic = self.build()
+        return Setup(self.spec.config, env, heuristic, self.spec.heuristic_params, algo.act, algo.action_values,
+                     position)
+

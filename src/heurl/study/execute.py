@@ -113,7 +113,8 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
         if shape_key not in _programs:
             env = chunk.env.build()
             heuristic = heuristic_for(chunk.heuristic, env, chunk.env)
-            program = runs_program(lambda c, p, k: algo.train(c, env, heuristic, p, k), width)
+            reports = {"progress": progress.advanced} if reporting and algo.reports_progress else {}
+            program = runs_program(lambda c, p, k: algo.train(c, env, heuristic, p, k, **reports), width)
             _programs[shape_key] = program.lower(configs, params, keys).compile()
         compile_s = time.perf_counter() - start
         start = time.perf_counter()

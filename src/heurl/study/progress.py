@@ -1,9 +1,10 @@
 """Progress inside a chunk: compiled programs report their training budget as they spend it.
 
-Each algorithm calls ``advance(amount)`` at each evaluation, ``amount`` being the budget units
-(episodes or environment steps) one run trained since the last call. Where a chunk is being
-compiled for a study with a progress bar, that call puts a ``jax.debug.callback`` into the program;
-otherwise it adds nothing, so programs compiled without progress are the programs of before.
+A chunk compiled for a study with a progress bar passes ``advanced`` to its algorithm's ``train`` as
+``progress``, and the run skeleton (``heurl.algos.skeleton.report``) calls it through a
+``jax.debug.callback`` at each evaluation with ``amount``, the budget units (episodes or environment
+steps) one run trained since the last one; without a bar ``train`` gets ``progress=None`` and the
+program has no callback, so programs compiled without progress are the programs of before.
 
 ``amount`` is the same for every run of a chunk (a static setting, or computed from loop counters),
 so the callback is not batched: under ``vmap`` it runs once for the runs trained side by side, not
@@ -24,19 +25,13 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable
 
-import jax
-
 _destination: Callable[[tuple[str, float]], None] | None = None  # where this process's chunks report
 _sink: Callable[[float], None] | None = None  # the running chunk's reports, while it is compiled and run
 
 
-def advance(amount) -> None:
-    """In a train function: each run has trained ``amount`` more budget units (the same for every run)."""
-    if _sink is not None:
-        jax.debug.callback(_advanced, amount)
-
-
-def _advanced(amount) -> None:
+def advanced(amount) -> None:
+    """``train``'s ``progress``: each run has trained ``amount`` more budget units (the same for every
+    run); goes to the running chunk's reports."""
     sink = _sink
     if sink is not None:
         sink(float(amount))
