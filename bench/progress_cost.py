@@ -24,6 +24,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
+from heurl.algos.skeleton import report
 from heurl.study import progress
 from heurl.study.config import load_study
 from heurl.study.execute import train_chunk
@@ -46,9 +47,9 @@ def report_latency_us(steps: int = 2000, repeats: int = 5) -> float:
     def compiled(reporting: bool):
         progress.send_to([].append if reporting else None)
         try:
-            with progress.chunk_reports("latency"):
+            with progress.chunk_reports("latency") as reporting_now:
                 def step(c, _):
-                    progress.advance(1)
+                    report(progress.advanced if reporting_now else None, 1)
                     return c * 1.0001 + 1.0, None
                 program = jax.jit(lambda c: jax.lax.scan(step, c, None, length=steps)[0])
                 return program.lower(jnp.float32(0)).compile(), reporting

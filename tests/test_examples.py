@@ -57,7 +57,8 @@ def check_a_user_policy_replays_and_renders(out, tmp_path):
     from heurl import Results
 
     results = Results(out)
-    run_id = next(i for i, r in results.runs.items() if r.record["algorithm"] == "expected_sarsa:EXPECTED_SARSA")
+    run_id = next(run_id for run_id, result in results.runs.items()
+                  if result.record["algorithm"] == "expected_sarsa:EXPECTED_SARSA")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     evaluation = heurl("policy", "evaluate", str(out), run_id[:10], "--policy", "best", cwd=elsewhere)
@@ -70,7 +71,8 @@ def check_a_user_policy_replays_and_renders(out, tmp_path):
     stored = results.policy(run_id)
     policy = stored.policy_of("best")
     cells = jnp.arange(stored.build()[0].observation_space.n)
-    np.testing.assert_array_equal(stored.algorithm.value(policy, cells), np.asarray(policy.params["q"]).max(-1))
+    np.testing.assert_array_equal(stored.algorithm.value(policy, cells),
+                                  np.asarray(policy.params["q"]).max(-1))
 
 
 def test_a_user_algorithm_that_breaks_the_contract_is_refused(tmp_path):

@@ -9,7 +9,8 @@ import pytest
 import scipy.special
 
 import heurl.envs as envs
-from heurl.algos import hepo, ppo
+from heurl.algos import distributions, hepo, ppo
+from heurl.algos.distributions import action_distribution
 from heurl.algos.hepo import HEPOConfig
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams
@@ -182,18 +183,18 @@ def test_categorical_log_prob_and_entropy_match_a_direct_computation():
     logits = jnp.array([[0.5, -1.0, 2.0, 0.0], [3.0, 3.0, -2.0, 1.0]])
     action = jnp.array([2, 3])
     p = scipy.special.softmax(np.asarray(logits, float), axis=-1)
-    np.testing.assert_allclose(ppo.categorical_log_prob(logits, action), np.log(p[[0, 1], [2, 3]]), rtol=1e-5)
-    np.testing.assert_allclose(ppo.categorical_entropy(logits), -(p * np.log(p)).sum(-1), rtol=1e-5)
+    np.testing.assert_allclose(distributions.categorical_log_prob(logits, action), np.log(p[[0, 1], [2, 3]]), rtol=1e-5)
+    np.testing.assert_allclose(distributions.categorical_entropy(logits), -(p * np.log(p)).sum(-1), rtol=1e-5)
 
 
 def test_the_action_distribution_follows_the_action_space():
-    discrete = ppo.action_distribution(envs.Discrete(4))
+    discrete = action_distribution(envs.Discrete(4))
     assert discrete.discrete and discrete.num_outputs == 4
     draws = jax.vmap(lambda k: discrete.sample(k, jnp.log(jnp.array([0.1, 0.0, 0.6, 0.3]) + 1e-12), None))(
         jax.random.split(jax.random.key(0), 4000))
     np.testing.assert_allclose(np.bincount(np.asarray(draws), minlength=4) / 4000, [0.1, 0.0, 0.6, 0.3], atol=0.03)
     assert int(discrete.mode(jnp.array([0.1, 2.0, -1.0]), None)) == 1
-    box = ppo.action_distribution(envs.Box(-1.0, 1.0, (2,)))
+    box = action_distribution(envs.Box(-1.0, 1.0, (2,)))
     assert not box.discrete and box.num_outputs == 2
     np.testing.assert_array_equal(box.executed(jnp.array([3.0, -0.5])), [1.0, -0.5])
 

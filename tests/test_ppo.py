@@ -11,8 +11,9 @@ import scipy.stats
 from gymnasium.wrappers.utils import RunningMeanStd as GymRunningMeanStd
 
 import heurl.envs as envs
-from heurl.algos import normalization, ppo
-from heurl.algos.ppo_skeleton import evaluation_iterations
+from heurl.algos import distributions, normalization, ppo
+from heurl.algos.networks import Agent
+from heurl.algos.skeleton import Schedule
 from heurl.algos.ppo import PPOConfig
 from heurl.envs.point_maze import MapObservation
 from heurl.errors import ConfigError
@@ -87,8 +88,8 @@ def test_advantage_normalization_uses_torchs_unbiased_std():
 def test_gaussian_log_prob_and_entropy_match_scipy():
     mean, log_std, action = np.array([0.3, -1.0]), np.array([0.0, -0.7]), np.array([1.1, -0.2])
     expected = scipy.stats.norm(mean, np.exp(log_std)).logpdf(action).sum()
-    assert float(ppo.gaussian_log_prob(mean, log_std, action)) == pytest.approx(expected, rel=1e-6)
-    assert float(ppo.gaussian_entropy(log_std)) == pytest.approx(scipy.stats.norm(0, np.exp(log_std)).entropy().sum())
+    assert float(distributions.gaussian_log_prob(mean, log_std, action)) == pytest.approx(expected, rel=1e-6)
+    assert float(distributions.gaussian_entropy(log_std)) == pytest.approx(scipy.stats.norm(0, np.exp(log_std)).entropy().sum())
 
 
 # --- normalization against Gymnasium's wrappers ---------------------------------------------------------
@@ -177,9 +178,12 @@ def test_observation_normalization_matches_gymnasium_normalize_observation():
 
 def test_evaluations_follow_the_first_iteration_reaching_each_multiple_of_eval_every():
     config = PPOConfig(total_timesteps=20480, num_steps=2048, eval_every=5000)  # CleanRL's rollout size
-    np.testing.assert_array_equal(evaluation_iterations(config), [3, 5, 8, 10])  # 6144, 10240, 16384, 20480
-    np.testing.assert_array_equal(evaluation_iterations(PPOConfig(total_timesteps=4000, num_steps=1000,
-                                                                  eval_every=1000)), [1, 2, 3, 4])
+    schedule = Schedule(config.num_iterations, config.batch_size, config.eval_every)
+    np.testing.assert_array_equal(schedule.evaluated, [3, 5, 8, 10])  # 6144, 10240, 16384, 20480
+    np.testing.assert_array_equal(schedule.x, [6144, 10240, 16384, 20480])
+    np.testing.assert_array_equal(schedule.checkpoint_of, [-1, -1, 0, 0, 1, 1, 1, 2, 2, 3])
+    assert not schedule.every_iteration and Schedule(4, 1000, 1000).every_iteration
+    np.testing.assert_array_equal(Schedule(4, 1000, 1000).evaluated, [1, 2, 3, 4])
 
 
 def test_config_checks_minibatches_and_the_budget():
@@ -201,7 +205,7 @@ def test_orthogonal_init_equals_jax_s_from_the_same_draws():
 
 
 def test_agent_initialization_follows_cleanrl():
-    params = jax.jit(ppo.Agent(2).init)(jax.random.key(0), jnp.zeros(8))["params"]
+    params = jax.jit(Agent(2).init)(jax.random.key(0), jnp.zeros(8))["params"]
     assert np.all(params["actor_logstd"] == 0)
     head = params["actor_mean"]["Dense_2"]["kernel"]  # orthogonal with gain 0.01: singular values 0.01
     np.testing.assert_allclose(np.linalg.svd(head, compute_uv=False), 0.01, rtol=1e-5)
@@ -212,7 +216,7 @@ def test_agent_initialization_follows_cleanrl():
 
 def test_map_observations_pass_through_the_drq_encoder():
     obs = MapObservation(jnp.zeros((5, 8)), jnp.zeros((5, 16, 16, 3)))  # the smallest size the encoder takes
-    agent = ppo.Agent(2)
+    agent = Agent(2)
 
     def initialized_and_applied(key):
         params = agent.init(key, jax.tree.map(lambda x: x[0], obs))

@@ -14,8 +14,8 @@ import jax
 import jax.numpy as jnp
 
 from heurl.algos import skeleton
-from heurl.algos.discrete_episodes import (EpisodeBudget, discrete_episode, epsilon_greedy_action, greedy_action,
-                                          training_records)
+from heurl.algos.discrete_episodes import (EpisodeBudget, discrete_episode, epsilon_greedy_action,
+                                          greedy_action, training_records)
 from heurl.algos.registry import Algorithm
 from heurl.hyperparameters import hyperparameters, param
 
@@ -74,4 +74,5 @@ def train(config, env, heuristic, heuristic_params, key, progress=None):
 
 
 EXPECTED_SARSA = Algorithm("expected_sarsa", ExpectedSarsaConfig, train, budget_unit="episodes",
-                           needs_discrete_observations=True, act=act, value=value, action_values=action_values)
+                           needs_discrete_observations=True, act=act, value=value,
+                           action_values=action_values)

@@ -7,7 +7,8 @@ at the same time. Its Lagrangian (1 + alpha) J(pi) + H(pi) - alpha J(pi_H) gives
 (1 + alpha) A_J + A_H and alpha the gradient J(pi) - J(pi_H).
 
 Every policy here is CleanRL's PPO agent (``heurl.algos.ppo``: the same networks, GAE, clipped losses,
-Adam, normalization; the run around them is the run skeleton's, ``heurl.algos.skeleton``, as PPO's) with two values, one per
+Adam, normalization; the run around them is the run skeleton's, ``heurl.algos.skeleton``, as PPO's)
+with two values, one per
 reward stream: stream 0 (the task value) and stream 1 (the heuristic value), two heads of its critic
 MLP (the HEPO code's default keeps both heads on one trunk; ``separate_critics`` gives each its own
 MLP, its ``separate: True``, at 1.5x the network cost). "Critic" below means the value head of one
@@ -564,9 +565,11 @@ def train(config: HEPOConfig, env: Environment, heuristic, heuristic_params: Heu
                     jnp.float32(config.initial_alpha),
                     optax.adam(config.alpha_lr).init(jnp.float32(config.initial_alpha)), jnp.int32(MAX_STAGE),
                     jnp.float32(-jnp.inf), empty_block((policies,)))
-    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position, path_dtype=jnp.float16)
+    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position,
+                  path_dtype=jnp.float16)
     schedule = Schedule(config.num_iterations, config.batch_size, config.eval_every)
     runner, best, _, evaluations = train_and_evaluate(setup, schedule, iteration, policy_of, runner, eval_key,
                                                       progress, at_evaluation)
-    return {**evaluation_outputs(schedule, evaluations), **test_records(setup, best, test_key, config.test_episodes),
+    return {**evaluation_outputs(schedule, evaluations),
+            **test_records(setup, best, test_key, config.test_episodes),
             **run_outputs(policy_of(runner), config.num_iterations * config.batch_size, best, eval_key)}

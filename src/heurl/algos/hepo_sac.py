@@ -50,8 +50,8 @@ import optax
 
 from heurl.algos import replay_buffer as replay
 from heurl.algos.hepo import adam_alpha_step
-from heurl.algos.sac import (SACConfig, block_outputs, empty_replay, initial_agent, networks_for, policy_params,
-                             run_records, sampled_batch, transition, update)
+from heurl.algos.sac import (SACConfig, block_outputs, empty_replay, initial_agent, networks_for,
+                             policy_params, run_records, sampled_batch, transition, update)
 from heurl.algos.sac import act as sac_act
 from heurl.algos.sac import value as sac_value
 from heurl.algos.skeleton import Policy, Schedule, Setup, path_position, run_outputs, train_and_evaluate
@@ -164,8 +164,10 @@ def train(config: HEPOSACConfig, env: Environment, heuristic, heuristic_params: 
                            jax.vmap(act)(agents, obs, jax.random.normal(noise_key, shape)))
         out = jax.vmap(lambda k, s, a: step_autoreset(env, k, s, a))(
             jax.random.split(env_key, POLICIES), env_state, action)
-        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(heuristic_params, env_state, out.next_state, out.terminated)
-        received, flipped = jax.vmap(corrupt, (0, 0, None))(corruption_draws(draw_key, (POLICIES,)), true_term, heuristic_params)
+        true_term = jax.vmap(heuristic.term, (None, 0, 0, 0))(heuristic_params, env_state, out.next_state,
+                                                              out.terminated)
+        received, flipped = jax.vmap(corrupt, (0, 0, None))(corruption_draws(draw_key, (POLICIES,)), true_term,
+                                                            heuristic_params)
         stored = jax.vmap(lambda s, o, a, step, f: transition(config, nets, s, o, a, step, f))(
             env_state, obs, action, out, received)
         for k in range(POLICIES):

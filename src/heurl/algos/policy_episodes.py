@@ -1,7 +1,7 @@
 """Evaluation episodes of a fixed policy, for the deep learners (PPO, SAC, HEPO).
 
 ``evaluate`` plays episodes with ``act(key, obs) -> action`` to their end and reports what the study
-records about them (the same totals as ``discrete_episodes.play_episode``), plus, if asked, the
+records about them (the same totals as ``discrete_episodes.discrete_episode``), plus, if asked, the
 path of ``position(state)`` for trajectory plots. Every episode has the fixed shape
 ``max_episode_steps``; steps after it ended are computed and masked, and the path repeats its last
 point there.

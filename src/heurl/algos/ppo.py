@@ -187,7 +187,8 @@ def act(policy: Policy, obs, key: jax.Array, deterministic, critics: int = 1) ->
     environment executes it; ``policy.params`` are ``{"agent", "obs_stats"}``."""
     agent, distribution = agent_of(policy.config, policy.env, critics)
     head, log_std, _ = agent.apply(policy.params["agent"], seen(policy, obs))
-    action = jnp.where(deterministic, distribution.mode(head, log_std), distribution.sample(key, head, log_std))
+    mode, sample = distribution.mode(head, log_std), distribution.sample(key, head, log_std)
+    action = jnp.where(deterministic, mode, sample)
     return distribution.executed(action)
 
 
@@ -339,9 +340,11 @@ def train(config: PPOConfig, env: Environment, heuristic, heuristic_params: Heur
     recent_path = empty_recent_path(position, env.max_episode_steps)
     runner = Runner(agent_params, optimizer.init(agent_params), env_state, first_obs, obs_stats,
                     return_stats(num_envs), jnp.zeros(num_envs, jnp.float32), recent_path, empty_block())
-    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position, path_dtype=jnp.float16)
+    setup = Setup(config, task_env, heuristic, heuristic_params, act, position=position,
+                  path_dtype=jnp.float16)
     schedule = Schedule(config.num_iterations, config.batch_size, config.eval_every)
     runner, best, _, evaluations = train_and_evaluate(setup, schedule, iteration, policy_of, runner, eval_key,
                                                       progress, at_evaluation)
-    return {**evaluation_outputs(schedule, evaluations), **test_records(setup, best, test_key, config.test_episodes),
+    return {**evaluation_outputs(schedule, evaluations),
+            **test_records(setup, best, test_key, config.test_episodes),
             **run_outputs(policy_of(runner), config.num_iterations * config.batch_size, best, eval_key)}

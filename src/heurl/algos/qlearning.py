@@ -69,8 +69,9 @@ def train(config: QLearningConfig, env: Environment, heuristic: PotentialShaping
         q, visits = carry
         epsilon = linear_epsilon(config, episode)
         policy = lambda draws, q, obs: epsilon_greedy_action(draws, q[obs], epsilon)  # noqa: E731
-        q, episode_visits, totals = discrete_episode(env, heuristic, heuristic_params,
-                                                     jax.random.fold_in(agent_key, episode), policy, update, q)
+        episode_key = jax.random.fold_in(agent_key, episode)
+        q, episode_visits, totals = discrete_episode(env, heuristic, heuristic_params, episode_key, policy,
+                                                     update, q)
         return (q, visits + episode_visits), totals
 
     def train_block(q, block):

@@ -359,7 +359,8 @@ def value(policy: Policy, obs, streams: int = 0) -> jax.Array:
     term); with reward ``streams``, the task stream's (stream 0)."""
     nets = networks_for(policy.env, streams)
     features = nets.features(policy.params.get("encoder"), obs)
-    action, _ = nets.sample(policy.params["actor"], features, jnp.zeros(jnp.shape(features)[:-1] + nets.action_scale.shape))
+    zero_noise = jnp.zeros(jnp.shape(features)[:-1] + nets.action_scale.shape)
+    action, _ = nets.sample(policy.params["actor"], features, zero_noise)
     q = nets.q_values(policy.params["q"], features, action).min(0)
     return q[..., 0] if streams else q
 

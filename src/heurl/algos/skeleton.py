@@ -34,7 +34,7 @@ TEST_PROTOCOLS = ("test_stochastic", "test_mean")
 
 
 class Policy(NamedTuple):
-    """What acts: a run's ``config``, the task's ``env`` (as ``train`` got it) and the learner's ``params``."""
+    """What acts: a run's ``config``, the task's ``env`` (as ``train`` got it), the learner's ``params``."""
 
     config: Any
     env: Environment
@@ -67,7 +67,8 @@ class Setup:
         return self.action_values is not None and isinstance(self.env.observation_space, Discrete)
 
     def evaluate(self, params, key: jax.Array, episodes: int, deterministic=True):
-        """``episodes`` episodes of the policy ``params``: ``(totals [episodes], visits or None, paths or None)``."""
+        """``episodes`` episodes of the policy ``params``: ``(totals [episodes], visits, paths)``, the
+        last two None where the setup keeps none."""
         policy = Policy(self.config, self.env, params)
         if self.counts_visits:
             def rule(draws, _, obs):
@@ -190,7 +191,8 @@ def train_and_evaluate(setup: Setup, schedule: Schedule, iterate: Callable, poli
             carry, best, entries = evaluated(carry, best, i)
             return (carry, best), (trace, entries)
 
-        (carry, best), (traces, evaluations) = jax.lax.scan(step, (carry, best), jnp.arange(schedule.iterations))
+        iterations = jnp.arange(schedule.iterations)
+        (carry, best), (traces, evaluations) = jax.lax.scan(step, (carry, best), iterations)
         return carry, best, traces, evaluations
 
     def write(state, i):
@@ -209,7 +211,8 @@ def train_and_evaluate(setup: Setup, schedule: Schedule, iterate: Callable, poli
         state = jax.lax.cond(is_evaluation[i], write, lambda s, i: s, (carry, best, buffers), i)
         return state, trace
 
-    (carry, best, evaluations), traces = jax.lax.scan(step, (carry, best, buffers), jnp.arange(schedule.iterations))
+    iterations = jnp.arange(schedule.iterations)
+    (carry, best, evaluations), traces = jax.lax.scan(step, (carry, best, buffers), iterations)
     return carry, best, traces, evaluations
 
 
@@ -228,8 +231,10 @@ def test_records(setup: Setup, best: Checkpoint, key: jax.Array, episodes: int) 
     """The best checkpoint's test episodes, stochastic and mean action (the paper's Fig. 7), paths
     included, and ``best/x``."""
     # both protocols in one vmapped call: one copy of the episode loop to compile instead of two
-    totals, _, paths = jax.vmap(lambda deterministic, k: setup.evaluate(best.params, k, episodes, deterministic))(
-        jnp.array([False, True]), jax.random.split(key, len(TEST_PROTOCOLS)))
+    def protocol(deterministic, k):
+        return setup.evaluate(best.params, k, episodes, deterministic)
+
+    totals, _, paths = jax.vmap(protocol)(jnp.array([False, True]), jax.random.split(key, len(TEST_PROTOCOLS)))
     out = {"best/x": best.x}
     for i, prefix in enumerate(TEST_PROTOCOLS):
         out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))

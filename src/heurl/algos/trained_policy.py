@@ -1,11 +1,11 @@
 """What every ``train`` returns about the policy it trained, beside its records.
 
-A run returns its final parameters (at the end of training) and its best ones (the run skeleton's
-best checkpoint, ``heurl.algos.skeleton.better_checkpoint``), each with the budget ``x`` at which it was taken, and the key its evaluations draw from
-(checkpoint ``c`` evaluates with ``fold_in(eval_key, c)``), so a stored policy can replay its own
-evaluation. They are flat arrays named ``policy/...`` like the records, so the vmapped program
-stacks them as it stacks the rest; the study layer moves them out of the records into the policy
-store (heurl.study.policies).
+A run returns its final parameters (at the end of training) and its best ones (the run skeleton's best
+checkpoint, ``heurl.algos.skeleton.better_checkpoint``), each with the budget ``x`` at which it was
+taken, and the key its evaluations draw from (checkpoint ``c`` evaluates with ``fold_in(eval_key, c)``),
+so a stored policy can replay its own evaluation. They are flat arrays named ``policy/...`` like the
+records, so the vmapped program stacks them as it stacks the rest; the study layer moves them out of the
+records into the policy store (heurl.study.policies).
 """
 
 from __future__ import annotations

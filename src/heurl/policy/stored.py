@@ -94,9 +94,9 @@ class StoredRun:
         """How the run's evaluations played its policy: the run skeleton's ``Setup`` of its algorithm."""
         algo = self.algorithm
         if algo.act is None:
-            raise ConfigError("RUN", f"algorithm {self.spec.algorithm} has no act function to replay a policy with",
+            raise ConfigError("RUN", f"algorithm {self.spec.algorithm} has no act function to replay with",
                               "give its Algorithm act(policy, obs, key, deterministic) (docs/extending.md)")
         env, heuristic = self.build()
-        return Setup(self.spec.config, env, heuristic, self.spec.heuristic_params, algo.act, algo.action_values,
-                     position)
+        return Setup(self.spec.config, env, heuristic, self.spec.heuristic_params, algo.act,
+                     algo.action_values, position)
 
