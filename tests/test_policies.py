@@ -188,3 +188,63 @@ def test_the_report_links_each_curve_to_its_runs_and_the_render_command(tmp_path
     for spec in StudyResults.load(tmp_path).planned:
         assert f"| qlearning | {spec.condition.label} |" in section
         assert f"{spec.seed}: `{spec.run_id}`" in section
+
+
+# --- value: what a stored policy's learner thinks a state is worth -------------------------------------
+
+def dense(layer, x):
+    return x @ np.asarray(layer["kernel"]) + np.asarray(layer["bias"])
+
+
+def mlp(layers, x, activation):
+    """Dense_0, Dense_1 with ``activation``, then the linear Dense_2: the networks of PPO and SAC."""
+    hidden = activation(dense(layers["Dense_1"], activation(dense(layers["Dense_0"], x))))
+    return dense(layers["Dense_2"], hidden)
+
+
+def relu(x):
+    return np.maximum(x, 0.0)
+
+
+def reference_value(algorithm: str, policy, obs) -> np.ndarray:
+    """Each learner's V(s) written out in numpy from the stored parameters, independently of its modules."""
+    params, obs = policy.params, np.asarray(obs)
+    if algorithm == "qlearning":
+        return np.asarray(params["q_table"])[obs].max(-1)
+    if algorithm == "dqn":  # the one-hot first layer is a kernel row
+        layers = params["params"]
+        hidden = relu(np.asarray(layers["hidden_0"]["kernel"])[obs] + np.asarray(layers["hidden_0"]["bias"]))
+        return dense(layers["q_values"], relu(dense(layers["hidden_1"], hidden))).max(-1)
+    if algorithm in ("ppo", "hepo"):
+        stats = params["obs_stats"]
+        x = np.eye(policy.env.observation_space.n, dtype=np.float32)[obs]
+        x = np.clip((x - np.asarray(stats["mean"])) / np.sqrt(np.asarray(stats["var"]) + 1e-8), -10.0, 10.0)
+        return mlp(params["agent"]["params"]["critic"], x, np.tanh)[..., 0]  # HEPO: the task stream's head
+    # SAC and HEPO-SAC: the smaller twin at the actor's mean action (HEPO-SAC: the task stream)
+    actor = params["actor"]["params"]
+    trunk = relu(dense(actor["Dense_1"], relu(dense(actor["Dense_0"], obs))))
+    low, high = policy.env.action_space.low, policy.env.action_space.high
+    action = np.tanh(dense(actor["Dense_2"], trunk)) * (high - low) / 2.0 + (high + low) / 2.0
+    twins = [{name: {k: np.asarray(v)[i] for k, v in layer.items()}
+              for name, layer in params["q"]["params"].items()} for i in range(2)]
+    q = np.stack([mlp(twin, np.concatenate([obs, action], -1), relu) for twin in twins]).min(0)
+    return q[..., 0]
+
+
+def test_value_is_each_learners_own_estimate_of_a_state(stored_study):
+    import jax
+
+    for algorithm, result in runs_by_algorithm(stored_study).items():
+        run = StoredRun.load(stored_study, result.run_id)
+        policy = run.policy_of("best")
+        env = policy.env
+        if algorithm in ("qlearning", "dqn", "ppo", "hepo"):
+            obs = np.arange(env.observation_space.n)
+        else:
+            obs = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.key(0), 5))[0])
+        values = np.asarray(run.algorithm.value(policy, obs))
+        assert values.shape == (len(obs),), algorithm
+        np.testing.assert_allclose(values, reference_value(algorithm, policy, obs), rtol=1e-4, atol=1e-5,
+                                   err_msg=algorithm)
+        one = run.algorithm.value(policy, obs[0])  # one observation as well as a batch
+        np.testing.assert_allclose(one, values[0], rtol=1e-5, atol=1e-6, err_msg=algorithm)

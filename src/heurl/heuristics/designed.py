@@ -225,7 +225,8 @@ class Designed:
     waypoint: tuple[int, ...] | None = None  # Point Maze, staged: (row, col); None: the built-in map's corner
     gamma_shape: float | None = param(None, within=(0.0, 1.0))  # None: the algorithm's gamma
 
-    def build(self, env, env_options: dict, field: str = "heuristic") -> DesignedHeuristic:
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None) -> DesignedHeuristic:
         task = _task_of(env, field)
         if self.design not in DESIGNS[task]:
             raise ConfigError(f"{field}.design", f"unknown design {self.design!r} for {task}",

@@ -35,7 +35,8 @@ class PotentialTable:
     route_share: float = param(1.0, within=(0.0, 1.0))  # share of an episode's states on it to "follow" it
     needs_observations = True  # reads the observations heurl records in the state (heurl.envs.observed)
 
-    def build(self, env, env_options: dict, field: str = "heuristic"):
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None):
         table = jnp.asarray(self.table(env, field))
         on_route = never_on_route
         if self.route is not None:

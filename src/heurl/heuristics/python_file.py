@@ -98,8 +98,9 @@ class PythonHeuristic:
     def path(self, folder: str | None) -> Path:
         return (Path(folder or ".") / self.file).resolve()
 
-    def build(self, env, env_options: dict, field: str = "heuristic"):
-        module = load_module(self.path(getattr(self, "folder", None)), self.sha256, field)
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None):
+        module = load_module(self.path(folder), self.sha256, field)
         function = getattr(module, self.function, None)
         if function is None:
             public = [n for n, v in vars(module).items() if callable(v) and not n.startswith("_")]

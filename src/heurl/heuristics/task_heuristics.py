@@ -73,7 +73,8 @@ class MountainCarEnergy:
     gamma_shape: float | None = param(None, within=(0.0, 1.0))  # None: the algorithm's gamma
     terminal_potential: Literal["keep", "zero"] = "keep"
 
-    def build(self, env, env_options: dict, field: str = "heuristic") -> PotentialShaping:
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None) -> PotentialShaping:
         env_params = _gymnax_env(env, MOUNTAIN_CARS, self.name, field).params
         return PotentialShaping(potential=lambda state: self.scale * mountain_car_energy(env_params, state),
                                 on_route=never_on_route, terminal_potential=self.terminal_potential)
@@ -88,7 +89,8 @@ class AcrobotHeight:
     gamma_shape: float | None = param(None, within=(0.0, 1.0))  # None: the algorithm's gamma
     terminal_potential: Literal["keep", "zero"] = "keep"
 
-    def build(self, env, env_options: dict, field: str = "heuristic") -> PotentialShaping:
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None) -> PotentialShaping:
         _gymnax_env(env, ("Acrobot-v1",), self.name, field)
         return PotentialShaping(potential=lambda state: self.scale * acrobot_tip_height(state),
                                 on_route=never_on_route, terminal_potential=self.terminal_potential)
@@ -115,7 +117,8 @@ class LocomotionShaped:
     name: Literal["locomotion_shaped"] = "locomotion_shaped"
     gamma_shape: float | None = None  # unused: the stock reward is not a potential difference
 
-    def build(self, env, env_options: dict, field: str = "heuristic") -> StockLocomotionReward:
+    def build(self, env, env_options: dict, field: str = "heuristic",
+              folder: str | None = None) -> StockLocomotionReward:
         if not isinstance(env, BraxEnv):
             raise ConfigError(f"{field}.name", "locomotion_shaped needs a Brax environment",
                               "choose a heuristic made for this environment")

@@ -275,7 +275,7 @@ def config_for(entry: AlgorithmEntry, task: TaskSpec, where: str = "hyperparamet
 
 
 def heuristic_for(spec, env, env_spec: EnvSpec, where: str = "heuristic"):
-    return spec.build(env, env_spec.options, where)
+    return spec.build(env, env_spec.options, where, env_spec.folder)
 
 
 def _parse_heuristic(data, where: str, folder: str | None):
