@@ -164,7 +164,7 @@ class Operands:
     """What a block's while loop reads and does not change; vmapped runs may differ in all of it."""
 
     config: DQNConfig
-    params: HeuristicParams
+    heuristic_params: HeuristicParams
     key: jax.Array  # the run's stream for acting, corrupting and sampling
     episodes_due: jax.Array  # episodes completed when the block ends
 
@@ -209,12 +209,13 @@ def td_loss(network: QNetwork, params, target_params, batch: Transition, reward:
     return jnp.mean((jax.lax.stop_gradient(td_target) - q_taken) ** 2)
 
 
-def replayed_reward(heuristic: PotentialShaping, params: HeuristicParams, batch: Transition,
+def replayed_reward(heuristic: PotentialShaping, heuristic_params: HeuristicParams, batch: Transition,
                     draws: jax.Array) -> jax.Array:
     """The task reward plus the heuristic term of each sampled transition, corrupted afresh."""
-    term = jax.vmap(lambda s, n, t: heuristic.term(params, s, n, t))(batch.state, batch.next_state, batch.terminated)
-    received, _ = jax.vmap(corrupt, in_axes=(0, 0, None))(draws, term, params)
-    return batch.reward + params.scale * received
+    term = jax.vmap(lambda s, n, t: heuristic.term(heuristic_params, s, n, t))(batch.state, batch.next_state,
+                                                                               batch.terminated)
+    received, _ = jax.vmap(corrupt, in_axes=(0, 0, None))(draws, term, heuristic_params)
+    return batch.reward + heuristic_params.scale * received
 
 
 def while_loop_masked(cond_fun, body_fun, operands, carry):
@@ -264,8 +265,8 @@ def initial_run(task: Task, config: DQNConfig, key: jax.Array) -> Run:
                visits=None if task.n_cells is None else jnp.zeros(task.n_cells, jnp.int32).at[obs].add(1))
 
 
-def env_step(task: Task, config: DQNConfig, params: HeuristicParams, q_params, active: jax.Array,
-             run: Run, xs) -> tuple[Run, None]:
+def env_step(task: Task, config: DQNConfig, heuristic_params: HeuristicParams, q_params,
+             active: jax.Array, run: Run, xs) -> tuple[Run, None]:
     """One epsilon-greedy step; the transition goes into the buffer, an ended episode into the records."""
     policy_draws, key, corruption = xs
     rollout = run.rollout
@@ -274,10 +275,11 @@ def env_step(task: Task, config: DQNConfig, params: HeuristicParams, q_params, a
                                    linear_epsilon(config, rollout.episodes))
     # env.step rather than step_autoreset: whether the episode succeeded is in the step's info.
     next_obs, next_state, reward, terminated, truncated, info = task.env.step(step_key, rollout.env_state, action)
-    true_term = task.heuristic.term(params, rollout.env_state, next_state, terminated)
-    received, flipped = corrupt(corruption, true_term, params)
+    true_term = task.heuristic.term(heuristic_params, rollout.env_state, next_state, terminated)
+    received, flipped = corrupt(corruption, true_term, heuristic_params)
     if config.heuristic_at == "collect":
-        transition = Transition(rollout.obs, action, reward + params.scale * received, next_obs, terminated)
+        learner_reward = reward + heuristic_params.scale * received
+        transition = Transition(rollout.obs, action, learner_reward, next_obs, terminated)
     else:
         transition = Transition(rollout.obs, action, reward, next_obs, terminated, rollout.env_state, next_state)
 
@@ -306,12 +308,14 @@ def env_step(task: Task, config: DQNConfig, params: HeuristicParams, q_params, a
 def gradient_step(task: Task, operands: Operands, run: Run, keys, due: jax.Array) -> Learner:
     """One Adam step on a sampled batch and the target update if one is due; the learner as it was
     where ``due`` is False."""
-    config, params, learner, steps = operands.config, operands.params, run.learner, run.rollout.steps
+    config, heuristic_params = operands.config, operands.heuristic_params
+    learner, steps = run.learner, run.rollout.steps
     sample_key, replay_key = keys
     batch = sample(run.buffer, sample_key, config.batch_size)
     reward = batch.reward
     if config.heuristic_at == "replay":
-        reward = replayed_reward(task.heuristic, params, batch, corruption_draws(replay_key, (config.batch_size,)))
+        draws = corruption_draws(replay_key, (config.batch_size,))
+        reward = replayed_reward(task.heuristic, heuristic_params, batch, draws)
     grads = jax.grad(td_loss, argnums=1)(task.network, learner.params, learner.target_params, batch, reward,
                                         config.gamma)
     updates, opt_state = adam(config).update(grads, learner.opt_state)
@@ -328,13 +332,13 @@ def train_group(task: Task, operands: Operands, run: Run, active: jax.Array) -> 
 
     Where ``active`` is False the run is returned as it was: nothing stepped, stored or learned.
     """
-    config, params = operands.config, operands.params
+    config, heuristic_params = operands.config, operands.heuristic_params
     group = config.train_frequency
     policy_key, env_key, corruption_key, *learn_keys = jax.random.split(
         jax.random.fold_in(operands.key, run.rollout.steps // group), 5)
     xs = (jax.random.uniform(policy_key, (group, POLICY_DRAWS)), jax.random.split(env_key, group),
           corruption_draws(corruption_key, (group,)))
-    step = functools.partial(env_step, task, config, params, run.learner.params, active)
+    step = functools.partial(env_step, task, config, heuristic_params, run.learner.params, active)
     run, _ = jax.lax.scan(step, run, xs)
 
     # A while loop that runs at most once is a cond; under vmap a cond computes the update for every

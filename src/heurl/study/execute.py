@@ -97,7 +97,7 @@ def runs_program(train: Callable, width: int) -> Callable:
     return jax.jit(lambda *runs: jax.lax.map(one, runs, batch_size=None if width == 1 else width))
 
 
-def train_chunk(chunk: Chunk) -> list[RunResult]:
+def train_chunk(chunk: Chunk) -> list[TrainedRun]:
     """Train every run of ``chunk`` in one compiled program; return their results."""
     algo = algorithm(chunk.algorithm, folder=chunk.env.folder)  # an import path resolves in this process too
     padded = list(chunk.runs) + [chunk.runs[-1]] * (chunk.batch - len(chunk.runs))
