@@ -6,6 +6,11 @@ set aside, by a ``heurl study run`` there). Conflicts are refused before anythin
 different study files, or one run id stored with different arrays. A file whose runs are all new is
 copied byte for byte (its name, hence its checksum, is kept); a file that repeats stored runs adds its
 new ones as a file of their own.
+
+Every input folder is untrusted: each path its files name (a record's policy file) must be heurl's own
+form and stay inside its folder, no file read or written may be a symlink, every study version's bytes
+must match its name, and nothing is taken from a shard that says where code lies (``study_folder.txt``):
+a merged folder imports a study's code only from a folder its reader gives (docs/studies.md).
 """
 
 from __future__ import annotations
@@ -18,8 +23,10 @@ import yaml
 
 from heurl.errors import ConfigError
 from heurl.study.atomic import atomic_write_bytes
-from heurl.study.run import FOLDER_FILE, STUDY_FILE, keep_study_versions
-from heurl.study.store import CHUNK_NAME, DamagedChunk, ResultStore, RunResult, read_chunk
+from heurl.study.policies import policy_path
+from heurl.study.run import STUDY_FILE, keep_study_versions
+from heurl.study.safe_paths import contained, plain_file
+from heurl.study.store import CHUNK_NAME, DamagedChunk, ResultStore, RunResult, read_chunk, study_versions
 
 
 @dataclasses.dataclass
@@ -35,14 +42,19 @@ def merge_results(out: str | Path, directories: list[str | Path]) -> MergeSummar
         raise ConfigError("DIR", "no result folder to merge", "name one or more folders after OUT")
     study_text = _one_study(out, directories)
     target = ResultStore(out)
+    for folder in ("runs", "policies", "studies", "quarantine"):
+        contained(out, folder, "OUT")  # a symlinked subfolder would take the writes elsewhere
     with target.lock():
         stored = {r.run_id: (r, str(out)) for results in target.intact().values() for r in results}
         already = len(stored)
         plan: list[tuple[Path, list[RunResult], bool]] = []  # (file, its new runs, whether all are new)
         policies: dict[str, bytes] = {}  # the new runs' policy files, by their path in a result folder
+        versions = {}  # every study version of every folder, checked against its name
         for directory in directories:
+            for folder in ("runs", "policies", "studies"):
+                contained(directory, folder, "DIR")
             for path in ResultStore(directory).chunk_files():
-                results = _verified(path)
+                results = _verified(plain_file(path, "DIR"))
                 fresh = []
                 for result in results:
                     if result.run_id in stored:
@@ -53,15 +65,12 @@ def merge_results(out: str | Path, directories: list[str | Path]) -> MergeSummar
                 if fresh:
                     plan.append((path, fresh, len(fresh) == len(results)))
                     policies.update(_verified_policies(fresh, directory, out))
-        for directory in directories:
-            for version in sorted(ResultStore(directory).studies_dir.glob("*.yaml")):
-                target.keep_study_version(version.read_text())
+            versions.update(_verified_versions(directory))
+        for text in versions.values():
+            target.keep_study_version(text)
         keep_study_versions(target, study_text)
-        for directory in directories:  # where the study's own code is, for the report to import it
-            if (directory / FOLDER_FILE).exists() and not (out / FOLDER_FILE).exists():
-                target.write_text(FOLDER_FILE, (directory / FOLDER_FILE).read_text())
         for name, data in policies.items():  # before the records, as study run writes them
-            atomic_write_bytes(out / name, data)
+            atomic_write_bytes(contained(out, name, "OUT"), data)
         for path, fresh, whole in plan:
             if whole:
                 atomic_write_bytes(target.runs_dir / path.name, path.read_bytes())
@@ -75,26 +84,40 @@ def _verified_policies(results: list[RunResult], source: Path, out: Path) -> dic
     (content-addressed: a copy never conflicts)."""
     files = {}
     for result in results:
-        entry = result.record.get("policy") or {}
-        if not entry.get("file") or (out / entry["file"]).exists():
+        path = policy_path(source, result.record, "DIR")
+        if path is None:
+            continue
+        name = path.relative_to(source).as_posix()
+        if contained(out, name, "OUT").exists():
             continue
         try:
-            data = (source / entry["file"]).read_bytes()
+            data = path.read_bytes()
         except FileNotFoundError:
-            raise ConfigError("DIR", f"run {result.run_id}'s policy {source / entry['file']} is missing",
-                              "merge the folder whole, with its policies/") from None
-        if hashlib.sha256(data).hexdigest() != entry["sha256"]:
-            raise ConfigError("DIR", f"{source / entry['file']} does not match its checksum",
+            raise ConfigError("DIR", f"run {result.run_id}'s policy {path} is missing",
+                              f"run `heurl study run` on {source} to restore it, then merge") from None
+        if hashlib.sha256(data).hexdigest() != result.record["policy"]["sha256"]:
+            raise ConfigError("DIR", f"{path} does not match its checksum",
                               "train that run again in its folder, then merge")
-        files[entry["file"]] = data
+        files[name] = data
     return files
+
+
+def _verified_versions(directory: Path) -> dict[str, str]:
+    """The study versions ``directory/studies/`` keeps, by digest; a damaged one refuses the merge."""
+    versions, damaged = study_versions(ResultStore(directory))
+    for path in versions.values():
+        plain_file(path, "DIR")
+    if damaged:
+        raise ConfigError("DIR", f"{damaged[0]}: its bytes do not match its name (truncated or altered)",
+                          f"run `heurl study run` on {directory} to restore or set it aside, then merge")
+    return {name: path.read_text() for name, path in versions.items()}
 
 
 def _one_study(out: Path, directories: list[Path]) -> str:
     """The study text every folder shares (OUT's too, where it has one); refuse folders of others."""
     texts = {}
     for directory in directories + ([out] if (out / STUDY_FILE).exists() else []):
-        path = directory / STUDY_FILE
+        path = plain_file(directory / STUDY_FILE, "DIR")
         if not path.is_file():
             raise ConfigError("DIR", f"{directory} holds no {STUDY_FILE}",
                               "give folders that `heurl study run` wrote")

@@ -13,6 +13,7 @@ trained the same parameters share one file, and a reader checks the bytes agains
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,10 +23,12 @@ from flax import serialization
 from heurl.algos.trained_policy import nested
 from heurl.errors import ConfigError
 from heurl.study.atomic import atomic_write_bytes
+from heurl.study.safe_paths import contained
 from heurl.study.store import RunResult
 
 FOLDER = "policies"
 KEEP = ("none", "best", "both")
+FILE_NAME = re.compile(rf"{FOLDER}/(?P<sha256>[0-9a-f]{{64}})\.msgpack")
 
 
 @dataclass
@@ -60,18 +63,43 @@ def write_policies(root: str | Path, results: list[RunResult], keep: str) -> Non
         result.record["policy"] = entry
 
 
+def policy_path(root: str | Path, record: dict, run: str = "RUN") -> Path | None:
+    """Where the policy a stored run's record names lies in ``root`` (None: it kept none), refused unless
+    it is heurl's own ``policies/<sha256>.msgpack`` with the record's checksum: a record is untrusted."""
+    entry = record.get("policy") or {}
+    if not isinstance(entry, dict) or not entry.get("file"):
+        return None
+    match = FILE_NAME.fullmatch(entry["file"]) if isinstance(entry["file"], str) else None
+    if match is None or match["sha256"] != entry.get("sha256"):
+        raise ConfigError(run, f"its record names the policy file {str(entry['file'])[:100]!r}, which is "
+                          f"not {FOLDER}/<its sha256>.msgpack", "the folder was not written by heurl")
+    return contained(root, entry["file"], run)
+
+
+def runs_without_policy(root: str | Path, results) -> set[str]:
+    """The ids of stored runs whose record names a policy file that is missing or of the wrong size
+    (deleted, or cut short by a copy); a rerun trains their chunks again to restore them."""
+    lost = set()
+    for result in results:
+        path = policy_path(root, result.record, result.run_id)
+        if path is not None and (not path.is_file() or path.stat().st_size != result.record["policy"]["bytes"]):
+            lost.add(result.run_id)
+    return lost
+
+
 def load_policy(root: str | Path, record: dict, run: str = "RUN") -> dict:
     """The policy tree a stored run's record names, its bytes checked against their checksum."""
-    entry = record.get("policy") or {}
-    if not entry.get("file"):
+    path = policy_path(root, record, run)
+    if path is None:
         raise ConfigError(run, "this run has no stored policy",
                           "train it with execution.keep_policies: best or both (the default)")
-    path = Path(root) / entry["file"]
+    entry = record["policy"]
     try:
         data = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(run, f"its policy file {path} is missing",
-                          "rerun the study into a fresh directory") from None
+                          "run `heurl study run` on the folder again: it trains the run's chunk again "
+                          "and restores the file") from None
     if hashlib.sha256(data).hexdigest() != entry["sha256"]:
         raise ConfigError(run, f"its policy file {path} is damaged (checksum mismatch)",
                           "delete it and the chunk that names it, then rerun heurl study run")

@@ -15,7 +15,9 @@ never read as numbers, and a crash or ``kill -9`` never leaves a half-written fi
   writer's lock removes the temporary files a killed writer left;
 - one ``heurl study run`` at a time holds ``DIR/.lock``;
 - **study versions**: every study text a run was started with is kept as ``DIR/studies/<digest>.yaml``
-  (``DIR/study.yaml`` is the current one), and each stored run names its version in ``record["study"]``.
+  (``DIR/study.yaml`` is the current one), and each stored run names its version in ``record["study"]``;
+  a version whose bytes no longer match its name is set aside like a chunk, and rewritten where the
+  study run holds its text.
 
 The layout inside a file is ``heurl.study.chunk_table``'s.
 """
@@ -91,17 +93,22 @@ class ResultStore:
     def lock(self):
         """Hold the study directory for one writer; fail at once if another holds it."""
         self.runs_dir.mkdir(parents=True, exist_ok=True)
-        with open(self.root / ".lock", "w") as handle:
+        # O_NOFOLLOW: a .lock symlinked elsewhere must not truncate the file it names
+        fd = os.open(self.root / ".lock", os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        with open(fd, "w") as handle:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 raise ConfigError("--out", f"{self.root} is in use by another heurl study run",
                                   "wait for it to finish or choose another directory") from None
             self._remove_partial_files()
+            for damaged in study_versions(self)[1]:
+                self.set_aside(damaged, "its bytes do not match its name (a damaged study version)",
+                               "rewritten where this study file is that version")
             yield self
 
     def _remove_partial_files(self) -> None:
-        for folder in (self.runs_dir, self.root, self.studies_dir):
+        for folder in (self.runs_dir, self.root, self.studies_dir, self.root / "policies"):
             remove_partial_files(folder)
 
     def chunk_files(self) -> list[Path]:
@@ -120,8 +127,11 @@ class ResultStore:
                 self.set_aside(path, str(damage))
         return out
 
-    def set_aside(self, path: Path, why: str) -> Path | None:
-        """Move a damaged chunk file into ``quarantine/``, keeping its name where that is free."""
+    def set_aside(self, path: Path, why: str,
+                  then: str = "its runs count as missing and the next `heurl study run` trains them again"
+                  ) -> Path | None:
+        """Move a damaged chunk file (or study version) into ``quarantine/``, keeping its name where that
+        is free."""
         self.quarantine_dir.mkdir(parents=True, exist_ok=True)
         target, n = self.quarantine_dir / path.name, 1
         while target.exists():
@@ -135,8 +145,7 @@ class ResultStore:
             return None
         fsync_dir(self.quarantine_dir)
         fsync_dir(path.parent)
-        warnings.warn(f"{path}: {why}; moved to {target}, its runs count as missing and the next "
-                      "`heurl study run` trains them again", StoreWarning, stacklevel=3)
+        warnings.warn(f"{path}: {why}; moved to {target}, {then}", StoreWarning, stacklevel=3)
         return target
 
     def set_aside_files(self) -> list[Path]:
@@ -169,6 +178,23 @@ class ResultStore:
         """Keep ``text`` as ``studies/<digest>.yaml`` (never replaced: the name is its checksum)."""
         name = digest(text.encode())
         path = self.studies_dir / f"{name}.yaml"
-        if not path.exists():
+        if not path.exists() or digest(path.read_bytes()) != name:  # missing, or damaged: restored
             atomic_write_text(path, text)
         return name
+
+
+VERSION_NAME = re.compile(r"(?P<digest>[0-9a-f]{16})\.yaml")
+
+
+def study_versions(store: ResultStore) -> tuple[dict[str, Path], list[Path]]:
+    """The study versions ``DIR/studies/`` keeps whose bytes match their name, by digest, and the
+    paths of those that do not (or that are no plain file)."""
+    intact, damaged = {}, []
+    paths = sorted(store.studies_dir.glob("*.yaml")) if store.studies_dir.is_dir() else []
+    for path in paths:
+        match = VERSION_NAME.fullmatch(path.name)
+        if match and path.is_file() and not path.is_symlink() and digest(path.read_bytes()) == match["digest"]:
+            intact[match["digest"]] = path
+        else:
+            damaged.append(path)
+    return intact, damaged
