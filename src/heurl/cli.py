@@ -63,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     export.add_argument("dir")
     export.add_argument("--tensorboard", metavar="OUT", required=True,
                         help="folder of TensorBoard runs, one per stored run (CleanRL's tag names)")
+    for reader in (report, status, export):
+        _code_argument(reader)
 
     init = study.add_parser("init", help="start a study file from a built-in one")
     init.add_argument("name", help="the new study's name; writes NAME.yaml")
@@ -79,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--policy", choices=("final", "best"), default="final",
                          help="which stored parameters")
         sub.add_argument("--seed", type=int, help="fresh episodes from this seed (default: the stored ones)")
+        _code_argument(sub)
         if name == "evaluate":
             sub.add_argument("--episodes", type=int, help="episodes (default: the run's eval_episodes)")
         else:
@@ -131,12 +134,12 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.report.markdown import write_report
             from heurl.study.run import STUDY_FILE
 
-            path = write_report(result_folder(args.dir, STUDY_FILE))
+            path = write_report(result_folder(args.dir, STUDY_FILE), args.code)
             print(f"report written to {path}")
         elif args.action == "status":
             from heurl.study.status import study_status
 
-            print(study_status(args.dir).text())
+            print(study_status(args.dir, args.code).text())
         elif args.action == "merge":
             from heurl.study.merge import merge_results
 
@@ -146,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.action == "export":
             from heurl.analysis.tensorboard import export_tensorboard
 
-            runs = export_tensorboard(args.dir, args.tensorboard)
+            runs = export_tensorboard(args.dir, args.tensorboard, args.code)
             print(f"{len(runs)} runs written to {args.tensorboard} (tensorboard --logdir {args.tensorboard})")
         elif args.action == "init":
             from heurl.study.builtin import init_study
@@ -156,19 +159,28 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.policy.evaluation import evaluate_policy, print_evaluation
             from heurl.policy.stored import StoredRun
 
-            print_evaluation(evaluate_policy(StoredRun.load(args.dir, args.run), args.policy, args.episodes,
-                                             args.seed))
+            print_evaluation(evaluate_policy(StoredRun.load(args.dir, args.run, args.code), args.policy,
+                                             args.episodes, args.seed))
         elif args.action == "render":
             from heurl.policy.rendering import render_policy
 
-            print(f"wrote {render_policy(args.dir, args.run, args.out, args.policy, args.seed)}")
+            print(f"wrote {render_policy(args.dir, args.run, args.out, args.policy, args.seed, args.code)}")
     except ConfigError as error:
         print(f"heurl: error: {error}", file=sys.stderr)
         return 2
     except ChunkFailed as error:  # the chunks stored before it stay stored; a rerun resumes
         print(f"heurl: error: {error}", file=sys.stderr)
         return 1
+    except OSError as error:  # a full disk, a read-only folder: every write is atomic, nothing is half-written
+        print(f"heurl: error: {error.filename or 'a write'}: {error.strerror or error} (make room or choose a "
+              "folder you can write to, then run the command again: what is stored is intact)", file=sys.stderr)
+        return 1
     return 0
+
+
+def _code_argument(parser) -> None:
+    parser.add_argument("--code", metavar="FOLDER", help="the folder of the study's own Python files "
+                        "(default: the one its `study run` recorded; a merged folder records none)")
 
 
 def _heurl_warnings_in_one_line(default):

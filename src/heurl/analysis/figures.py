@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -12,23 +13,27 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 
+from heurl.analysis.file_names import condition_slugs, unique_slugs  # noqa: E402
 from heurl.analysis.results import StudyResults  # noqa: E402
-from heurl.study.plan import Condition  # noqa: E402
+from heurl.study.atomic import atomic_write_bytes  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def condition_slug(condition: Condition) -> str:
-    if not condition.uses_heuristic:
-        return "no_heuristic"
-    slug = f"e{condition.error_rate:g}"
-    if condition.noise_rate:
-        slug += f"_noise{condition.noise_rate:g}x{condition.noise_scale:g}"
-    return slug
+def saved(fig, path: Path) -> Path:
+    """Write ``fig`` to ``path`` as a PNG in one step (``heurl.study.atomic``: a kill mid-figure leaves
+    the previous figure whole) and close it."""
+    buffer = io.BytesIO()
+    try:
+        fig.savefig(buffer, format="png", dpi=110)
+    finally:
+        plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
-def slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in text)
+def task_prefix(results: StudyResults, task: str) -> str:
+    """What a figure's file name starts with in a study of several tasks, to keep each task's apart."""
+    return f"{unique_slugs(results.tasks)[task]}_" if len(results.tasks) > 1 else ""
 
 
 def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str, task: str) -> None:
@@ -52,11 +57,10 @@ def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str
     Lines are means across seeds; bands span the 1st to 9th decile across seeds. Algorithms with
     different budget units (episodes, steps) are drawn against their own unit.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
     units = sorted({results.budget_unit(label) for label in results.labels})
     unit = " or ".join(units)
     name = metric.split("/")[-1]
-    prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
+    prefix, conditions = task_prefix(results, task), condition_slugs(results.conditions)
     paths = []
     for condition in results.conditions:
         fig, ax = plt.subplots(figsize=(6, 3.6))
@@ -64,11 +68,8 @@ def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str
         ax.set_xlabel(f"training {unit}")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
-        path = out_dir / f"{prefix}curves_{name}_{condition_slug(condition)}.png"
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(saved(fig, out_dir / f"{prefix}curves_{name}_{conditions[condition]}.png"))
 
     n = len(results.conditions)
     cols = min(4, n)
@@ -85,10 +86,7 @@ def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{results.study.name}, {task}: mean and 1st-9th deciles across seeds")
     fig.tight_layout()
-    path = out_dir / f"{prefix}curves_{name}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path, *paths]
+    return [saved(fig, out_dir / f"{prefix}curves_{name}.png"), *paths]
 
 
 def visit_heatmaps(results: StudyResults, out_dir: Path, task: str, desc, route_cells,
@@ -97,8 +95,8 @@ def visit_heatmaps(results: StudyResults, out_dir: Path, task: str, desc, route_
 
     ``desc`` is the Frozen Lake map; holes are hatched, S and G marked, the heuristic route outlined.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
     nrow, ncol = len(desc), len(desc[0])
+    labels = unique_slugs(results.labels)
     paths = []
     for label in results.labels:
         panels = [(c, results.series(label, c, metric, task)) for c in results.conditions]
@@ -118,11 +116,8 @@ def visit_heatmaps(results: StudyResults, out_dir: Path, task: str, desc, route_
             ax.set_visible(False)
         fig.suptitle(f"{label}: {title} (summed over seeds, log scale)")
         fig.tight_layout()
-        prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
-        path = out_dir / f"{prefix}heatmap_{metric.replace('/', '_')}_{slug(label)}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        name = f"{task_prefix(results, task)}heatmap_{metric.replace('/', '_')}_{labels[label]}.png"
+        paths.append(saved(fig, out_dir / name))
     return paths
 
 

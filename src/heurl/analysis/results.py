@@ -10,8 +10,10 @@ import numpy as np
 from heurl.study.config import StudyConfig, parse_study
 from heurl.study.strict_yaml import read_yaml
 from heurl.study.plan import Condition, RunSpec, conditions, plan_runs
-from heurl.study.run import FOLDER_FILE, STUDY_FILE
+from heurl.study.run import STUDY_FILE
+from heurl.study.safe_paths import plain_file
 from heurl.study.store import ResultStore, RunResult
+from heurl.study.study_code import code_folder
 
 
 @dataclass
@@ -23,13 +25,16 @@ class StudyResults:
     set_aside: list[Path] = field(default_factory=list)  # damaged chunk files, in DIR/quarantine/
 
     @classmethod
-    def load(cls, directory: str | Path) -> StudyResults:
+    def load(cls, directory: str | Path, code: str | None = None) -> StudyResults:
+        """The stored runs of ``directory``; the study's own code is imported from ``code`` (else the
+        folder its own ``heurl study run`` recorded), checked against the runs' digests
+        (``heurl.study.study_code``)."""
         directory = Path(directory)
-        folder = directory / FOLDER_FILE
-        study = parse_study(read_yaml(directory / STUDY_FILE), folder.read_text() if folder.exists() else None)
-        planned = plan_runs(study)
+        source = read_yaml(plain_file(directory / STUDY_FILE, "DIR"))
         store = ResultStore(directory)
         everything = store.load()
+        study = parse_study(source, code_folder(directory, source, everything.values(), code))
+        planned = plan_runs(study)
         stored = {r.run_id: everything[r.run_id] for r in planned if r.run_id in everything}
         return cls(study, planned, stored, len(everything) - len(stored), store.set_aside_files())
 

@@ -33,6 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from heurl.analysis import aggregate  # noqa: E402
+from heurl.analysis.figures import saved  # noqa: E402
 from heurl.analysis.results import StudyResults  # noqa: E402
 
 METRIC = "train/task_return"
@@ -172,16 +173,13 @@ def _bars(ax, values: dict[str, tuple[float, float, float]]):
 
 
 def suite_figures(stats: SuiteStatistics, results: StudyResults, out_dir: Path) -> dict[str, Path]:
-    out_dir.mkdir(parents=True, exist_ok=True)
     paths = {}
     confidence = results.study.analysis.confidence
     fig, ax = plt.subplots(figsize=(6, 0.4 * len(stats.iqm) + 1.2))
     _bars(ax, stats.iqm)
     ax.set_xlabel(f"IQM of normalized task return ({confidence:.0%} CI); random 0, {stats.reference_label} 1")
     fig.tight_layout()
-    paths["iqm"] = out_dir / "suite_iqm.png"
-    fig.savefig(paths["iqm"], dpi=110)
-    plt.close(fig)
+    paths["iqm"] = saved(fig, out_dir / "suite_iqm.png")
     if stats.improvement:
         fig, ax = plt.subplots(figsize=(6, 0.4 * len(stats.improvement) + 1.2))
         _bars(ax, stats.improvement)
@@ -189,9 +187,7 @@ def suite_figures(stats: SuiteStatistics, results: StudyResults, out_dir: Path) 
         ax.set_xlim(0, 1)
         ax.set_xlabel(f"P(X > {stats.reference_label}) ({confidence:.0%} CI)")
         fig.tight_layout()
-        paths["improvement"] = out_dir / "suite_improvement.png"
-        fig.savefig(paths["improvement"], dpi=110)
-        plt.close(fig)
+        paths["improvement"] = saved(fig, out_dir / "suite_improvement.png")
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for label, (profile, interval) in stats.profiles.items():
         line, = ax.plot(PROFILE_TAUS, profile, label=label)
@@ -201,9 +197,7 @@ def suite_figures(stats: SuiteStatistics, results: StudyResults, out_dir: Path) 
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    paths["profiles"] = out_dir / "suite_profiles.png"
-    fig.savefig(paths["profiles"], dpi=110)
-    plt.close(fig)
+    paths["profiles"] = saved(fig, out_dir / "suite_profiles.png")
     return paths
 
 
@@ -221,7 +215,6 @@ def alpha_figure(results: StudyResults, out_dir: Path) -> Path | None:
             panels.append((task, curves))
     if not panels:
         return None
-    out_dir.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 2.8), squeeze=False)
     for ax, (task, curves) in zip(axes.flat, panels):
         for label, (x, alpha) in curves.items():
@@ -234,7 +227,4 @@ def alpha_figure(results: StudyResults, out_dir: Path) -> Path | None:
     axes.flat[0].set_ylabel("alpha")
     axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
-    path = out_dir / "suite_alpha.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return saved(fig, out_dir / "suite_alpha.png")

@@ -16,7 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from heurl.analysis.figures import slug  # noqa: E402
+from heurl.analysis.figures import saved, task_prefix  # noqa: E402
+from heurl.analysis.file_names import unique_slugs  # noqa: E402
 from heurl.analysis.results import StudyResults  # noqa: E402
 
 KINDS = (("train/path", "training"), ("eval/path", "evaluation"),
@@ -58,8 +59,7 @@ def _last_paths(values: np.ndarray, name: str) -> list[np.ndarray]:
 
 
 def trajectory_figures(results: StudyResults, out_dir: Path, task: str, maze_map, region_cells) -> list[Path]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
+    paths, labels = [], unique_slugs(results.labels)
     for label in results.labels:
         rows = [c for c in results.conditions if len(results.series(label, c, "test_mean/path", task))]
         if not rows:
@@ -80,9 +80,5 @@ def trajectory_figures(results: StudyResults, out_dir: Path, task: str, maze_map
                     ax.set_ylabel(condition.label, fontsize=9)
         fig.suptitle(f"{label}: trajectories of every seed (region tinted)")
         fig.tight_layout()
-        prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
-        path = out_dir / f"{prefix}trajectories_{slug(label)}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(saved(fig, out_dir / f"{task_prefix(results, task)}trajectories_{labels[label]}.png"))
     return paths

@@ -30,7 +30,7 @@ from heurl.envs.frozen_lake import FrozenLake  # noqa: E402
 from heurl.errors import ConfigError  # noqa: E402
 from heurl.policy.acting import acting  # noqa: E402
 from heurl.policy.stored import StoredRun  # noqa: E402
-from heurl.study.atomic import atomic_write_bytes  # noqa: E402
+from heurl.study.atomic import atomic_write_bytes, temporary_name  # noqa: E402
 
 MAX_FRAMES = 200  # longer episodes show every k-th step
 FRAME_MS = 100
@@ -143,9 +143,10 @@ def still_image(run: StoredRun, totals: dict, which: str) -> np.ndarray:
 
 
 def render_policy(directory: str | Path, run_id: str, out: str | Path, which: str = "final",
-                  seed: int | None = None) -> Path:
+                  seed: int | None = None, code: str | None = None) -> Path:
     """Write the episode to ``out`` (.gif, .mp4, or .png for the last frame); return the path written,
-    which ends in .png where the environment has no picture."""
+    which ends in .png where the environment has no picture. ``code``: the folder of the study's own
+    Python files (``heurl.study.study_code``)."""
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
         raise ConfigError("--out", f"cannot write {out.suffix or 'a file without suffix'}",
@@ -153,7 +154,7 @@ def render_policy(directory: str | Path, run_id: str, out: str | Path, which: st
     if out.suffix.lower() == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise ConfigError("--out", "writing .mp4 needs imageio-ffmpeg",
                           "pip install 'heurl[video]', or write a .gif")
-    run = StoredRun.load(directory, run_id)
+    run = StoredRun.load(directory, run_id, code)
     path, totals = rendered_episode(run, which, seed)
     if path is None:
         image = still_image(run, totals, which)
@@ -166,7 +167,7 @@ def render_policy(directory: str | Path, run_id: str, out: str | Path, which: st
         return atomic_write_bytes(out, iio.imwrite("<bytes>", np.stack(images), extension=".gif",
                                                    duration=FRAME_MS, loop=0))
     # ffmpeg writes to a file: into a temporary one beside ``out``, renamed into place when whole
-    tmp = out.with_name(f".tmp-{out.stem}.mp4")
+    tmp = temporary_name(out)
     try:
         iio.imwrite(tmp, np.stack(images), plugin="FFMPEG", fps=1000 // FRAME_MS)
         return atomic_write_bytes(out, tmp.read_bytes())

@@ -27,9 +27,10 @@ class StoredRun:
     policy: dict  # the stored tree: {"final"?, "best", "eval_key"}
 
     @classmethod
-    def load(cls, directory: str | Path, run: str) -> StoredRun:
-        """The stored run whose id is ``run`` or starts with it."""
-        results = StudyResults.load(directory)
+    def load(cls, directory: str | Path, run: str, code: str | None = None) -> StoredRun:
+        """The stored run whose id is ``run`` or starts with it; ``code``: the folder of the study's own
+        Python files (``heurl.study.study_code``)."""
+        results = StudyResults.load(directory, code)
         stored = [r for r in results.planned if r.run_id in results.stored]
         matches = [r for r in stored if r.run_id.startswith(run)]
         if len(matches) != 1:

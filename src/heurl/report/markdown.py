@@ -224,9 +224,9 @@ def _suite_section(results: StudyResults, directory: Path) -> list[str]:
     return parts + [""]
 
 
-def write_report(directory: str | Path) -> Path:
+def write_report(directory: str | Path, code: str | None = None) -> Path:
     directory = Path(directory)
-    results = StudyResults.load(directory)
+    results = StudyResults.load(directory, code)
     store = ResultStore(directory)
     rows = tolerance_table(results)
     measured = bootstrapped_thresholds(results, rows)

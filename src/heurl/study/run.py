@@ -18,13 +18,14 @@ from heurl.study.config import ExecutionSpec, StudyConfig, load_study
 from heurl.study.devices import default_chunk_runs, default_workers, visible_gpus
 from heurl.study.execute import run_chunks
 from heurl.study.plan import plan_chunks, plan_runs
-from heurl.study.policies import write_policies
+from heurl.study.policies import runs_without_policy, write_policies
 from heurl.study.progress_bars import StudyProgress
 from heurl.study.shards import shard_chunks
 from heurl.study.store import ResultStore
+from heurl.study.study_code import FOLDER_FILE, code_digests
 
 STUDY_FILE = "study.yaml"
-FOLDER_FILE = "study_folder.txt"
+__all__ = ["FOLDER_FILE", "STUDY_FILE", "RunSummary", "run_study", "keep_study_versions", "selected"]
 
 
 @dataclasses.dataclass
@@ -89,8 +90,12 @@ def _run(study: StudyConfig, out, run_chunks, progress: bool, only: list[str] | 
         version = keep_study_versions(store, yaml.safe_dump(study.source, sort_keys=False))
         if study.folder:  # where the study's own code is, for the report to import it again
             store.write_text(FOLDER_FILE, study.folder)
-        stored = store.stored_run_ids()
-        todo = [c for c in chunks if not all(r.run_id in stored for r in c.runs)]
+        code = code_digests(study.source, study.folder)  # what that code was, for readers to check
+        records = store.stored_records()
+        stored = set(records)
+        # a run whose policy file went missing is trained again with its chunk, to restore the file
+        lost = runs_without_policy(store.root, records.values())
+        todo = [c for c in chunks if not all(r.run_id in stored - lost for r in c.runs)]
         already = sum(r.run_id in stored for r in runs)
         bars = StudyProgress(study.name, runs, todo, stored, enabled=progress)
         labels = _label_runs(runs)
@@ -100,8 +105,12 @@ def _run(study: StudyConfig, out, run_chunks, progress: bool, only: list[str] | 
 
         def store_chunk(chunk, results):
             nonlocal written
-            fresh = [dataclasses.replace(r, record={**r.record, "study": version})
+            fresh = [dataclasses.replace(r, record={**r.record, "study": version, "code": code})
                      for r in results if r.run_id not in stored]
+            restored = [r for r in results if r.run_id in lost]
+            if restored:
+                _restore_policies(store, restored, records, study.execution.keep_policies, bars)
+                lost.difference_update(r.run_id for r in restored)
             if fresh:
                 # policies first: a stored run always has its policy
                 write_policies(store.root, fresh, study.execution.keep_policies)
@@ -119,6 +128,20 @@ def _run(study: StudyConfig, out, run_chunks, progress: bool, only: list[str] | 
             if report:
                 _write_report(out, bars, set(labels) - unfinished, final=True)
     return RunSummary(len(runs), already, written, time.perf_counter() - start)
+
+
+def _restore_policies(store: ResultStore, results: list, records: dict, keep: str, bars) -> None:
+    """Write the policies of stored runs trained again because their file was missing; name any that
+    came out different (other hardware or versions: the stored records keep naming the old file)."""
+    write_policies(store.root, results, keep)
+    differ = [r.run_id for r in results
+              if (r.record.get("policy") or {}).get("file") != records[r.run_id].record["policy"]["file"]]
+    if len(differ) < len(results):
+        bars.write(f"restored the missing policy files of {len(results) - len(differ)} stored run(s)")
+    if differ:
+        bars.write(f"heurl: warning: {len(differ)} run(s) whose policy file was missing trained to other "
+                   f"parameters ({', '.join(differ[:3])}...): their policy is not restored; train the "
+                   "study into a fresh folder on the machine type that stored them")
 
 
 def keep_study_versions(store: ResultStore, text: str) -> str:

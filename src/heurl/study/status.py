@@ -8,13 +8,16 @@ import math
 from pathlib import Path
 
 import pyarrow.parquet as pq
-import yaml
 
 from heurl.errors import ConfigError
 from heurl.study.config import parse_study
 from heurl.study.plan import plan_chunks, plan_runs
+from heurl.study.policies import runs_without_policy
 from heurl.study.run import STUDY_FILE
+from heurl.study.safe_paths import plain_file
 from heurl.study.store import CHUNK_NAME, ResultStore
+from heurl.study.strict_yaml import read_yaml
+from heurl.study.study_code import code_folder
 
 
 @dataclasses.dataclass
@@ -25,6 +28,7 @@ class StatusRow:
     stored: int
     set_aside: int  # missing runs whose chunk file is in quarantine/
     wall_time_s: float
+    without_policy: int = 0  # stored runs whose policy file is missing
 
     @property
     def missing(self) -> int:
@@ -43,30 +47,37 @@ class StudyStatus:
         planned, stored = sum(r.planned for r in self.rows), sum(r.stored for r in self.rows)
         lines = [f"{self.name}: {stored} of {planned} runs stored, {planned - stored} missing, "
                  f"{self.wall_time_s:.2f} s of training stored"]
-        table = [("task", "label", "stored", "missing", "set aside", "time (s)")]
-        table += [(r.task, r.label, str(r.stored), str(r.missing), str(r.set_aside), f"{r.wall_time_s:.2f}")
-                  for r in self.rows]
+        table = [("task", "label", "stored", "missing", "set aside", "no policy", "time (s)")]
+        table += [(r.task, r.label, str(r.stored), str(r.missing), str(r.set_aside), str(r.without_policy),
+                   f"{r.wall_time_s:.2f}") for r in self.rows]
         widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
         lines += ["  " + "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in table]
         if self.set_aside_files:
             lines.append(f"damaged files kept in quarantine/ ({len(self.set_aside_files)}): "
                          + ", ".join(p.name for p in self.set_aside_files))
+        without = sum(r.without_policy for r in self.rows)
+        if without:
+            lines.append(f"{without} stored runs lost their policy file (policies/): `heurl study run` on "
+                         "this folder trains their chunks again and restores them")
         if self.unplanned:
             lines.append(f"{self.unplanned} stored runs belong to no run of the current study file "
                          "(earlier versions are in studies/)")
         return "\n".join(lines)
 
 
-def study_status(directory: str | Path) -> StudyStatus:
+def study_status(directory: str | Path, code: str | None = None) -> StudyStatus:
+    """``code``: the folder of the study's own Python files (``heurl.study.study_code``)."""
     directory = Path(directory)
-    path = directory / STUDY_FILE
+    path = plain_file(directory / STUDY_FILE, "DIR")
     if not path.is_file():
         raise ConfigError("DIR", f"{directory} holds no {STUDY_FILE}",
                           "give a folder that `heurl study run` wrote")
-    study = parse_study(yaml.safe_load(path.read_text()))
-    planned = plan_runs(study)
+    source = read_yaml(path)
     store = ResultStore(directory)
-    stored = store.load()
+    stored = store.stored_records()
+    study = parse_study(source, code_folder(directory, source, stored.values(), code))
+    planned = plan_runs(study)
+    without_policy = runs_without_policy(directory, stored.values())
     quarantined = store.set_aside_files()
     lost = _set_aside_run_ids(quarantined, study, planned) if quarantined else set()
     rows: dict[tuple[str, str], StatusRow] = {}
@@ -76,6 +87,7 @@ def study_status(directory: str | Path) -> StudyStatus:
         if run.run_id in stored:
             row.stored += 1
             row.wall_time_s += stored[run.run_id].record.get("wall_time_s", 0.0)
+            row.without_policy += run.run_id in without_policy
         elif run.run_id in lost:
             row.set_aside += 1
     planned_ids = {r.run_id for r in planned}

@@ -28,6 +28,7 @@ import contextlib
 import fcntl
 import hashlib
 import io
+import json
 import os
 import re
 import warnings
@@ -39,7 +40,8 @@ from heurl.errors import ConfigError
 from heurl.study.atomic import atomic_write_bytes, atomic_write_text, fsync_dir, remove_partial_files
 from heurl.study.chunk_table import RunResult, from_table, to_table
 
-__all__ = ["ResultStore", "RunResult", "StoreWarning", "DamagedChunk", "digest", "read_chunk", "read_run_ids"]
+__all__ = ["ResultStore", "RunResult", "StoreWarning", "DamagedChunk", "digest", "read_chunk", "read_run_ids",
+           "read_records"]
 
 CHUNK_NAME = re.compile(r"chunk-(?P<chunk_id>.+)-(?P<digest>[0-9a-f]{16})\.parquet")
 DIGEST_CHARS = 16
@@ -65,6 +67,15 @@ def read_chunk(path: Path) -> list[RunResult]:
 def read_run_ids(path: Path) -> set[str]:
     """The run ids of one chunk file, its checksum verified (its arrays are not decoded)."""
     return _decoded(path, lambda data: set(pq.read_table(data, columns=["run_id"])["run_id"].to_pylist()))
+
+
+def read_records(path: Path) -> list[RunResult]:
+    """The runs of one chunk file with their records but no arrays, its checksum verified."""
+    def records(data):
+        table = pq.read_table(data, columns=["run_id", "record"])
+        return [RunResult(run_id, json.loads(record), {}) for run_id, record in
+                zip(table["run_id"].to_pylist(), table["record"].to_pylist()) if record is not None]
+    return _decoded(path, records)
 
 
 def _decoded(path: Path, decode):
@@ -153,6 +164,14 @@ class ResultStore:
 
     def stored_run_ids(self) -> set[str]:
         return set().union(*self.intact(read_run_ids).values())
+
+    def stored_records(self) -> dict[str, RunResult]:
+        """Stored runs by id with their records only (no arrays); the copy in the first file wins."""
+        out: dict[str, RunResult] = {}
+        for results in self.intact(read_records).values():
+            for result in results:
+                out.setdefault(result.run_id, result)
+        return out
 
     def write_chunk(self, chunk_id: str, results: list[RunResult]) -> Path:
         """Store ``results`` in a file of their own, named by its contents; nothing stored is replaced."""

@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 import yaml  # noqa: E402
 
+from heurl.analysis.figures import saved  # noqa: E402
 from heurl.report.markdown import table  # noqa: E402
 from heurl.study.atomic import atomic_write_text  # noqa: E402
 from heurl.study.store import ResultStore  # noqa: E402
@@ -94,8 +95,7 @@ def _fitness_figure(records: list[dict], figures: Path) -> str:
     ax.legend(fontsize=8)
     fig.tight_layout()
     name = "tune_fitness.png"
-    fig.savefig(figures / name, dpi=110)
-    plt.close(fig)
+    saved(fig, figures / name)
     return name
 
 
@@ -118,6 +118,5 @@ def _curves_figure(runs: dict, retrain: dict, figures: Path) -> str:
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     name = "tune_winner_curves.png"
-    fig.savefig(figures / name, dpi=110)
-    plt.close(fig)
+    saved(fig, figures / name)
     return name
