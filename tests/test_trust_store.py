@@ -272,7 +272,7 @@ def test_an_export_killed_mid_run_leaves_no_half_written_run_and_the_next_cleans
 
     def dying_replace(src, dst):
         count.append(dst)
-        if len(count) == 3:  # the second run's swap: its old folder set aside, the new one not yet in
+        if len(count) == 4:  # the second run's swap: its old folder moved aside, the new one not yet in
             raise Killed
         return real(src, dst)
 
@@ -281,11 +281,13 @@ def test_an_export_killed_mid_run_leaves_no_half_written_run_and_the_next_cleans
         main(["study", "export", str(stored), "--tensorboard", str(tb)])
     monkeypatch.undo()
     (tb / f".tmp-{dead_pid()}-0-run").mkdir()  # what a real kill -9 leaves: a temporary folder
-    partial = {name for name in snapshot(tb) if not name.startswith(".tmp-")}
-    assert partial <= set(before)  # every run folder in place is a whole one
+    runs = {Path(name).parts[0] for name in before}
+    in_place = [p for p in tb.iterdir() if not p.name.startswith(".tmp-")]
+    assert len(in_place) == len(runs) - 1 and {p.name for p in in_place} < runs  # the one being swapped
+    assert all(len(list(p.iterdir())) == 1 for p in in_place)  # each a whole run: one events file
     assert main(["study", "export", str(stored), "--tensorboard", str(tb)]) == 0
     assert not temporary_files(tb)
-    assert sorted(p.name for p in tb.iterdir()) == sorted({Path(n).parts[0] for n in before})
+    assert {p.name for p in tb.iterdir()} == runs and all(len(list(p.iterdir())) == 1 for p in tb.iterdir())
 
 
 # --- a full disk or a read-only folder: one line naming the folder, exit 1, nothing stored damaged -------
