@@ -103,7 +103,8 @@ def crafted(kind: str, shard: Path, outside: Path, out: Path) -> None:
 
 
 CRAFTED = ["policy named through ..", "policy named by an absolute path", "policies/ a symlink",
-           "a chunk file a symlink", "study.yaml a symlink", "a study version a symlink", "OUT/policies a symlink"]
+           "a chunk file a symlink", "study.yaml a symlink", "a study version a symlink",
+           "OUT/policies a symlink"]
 
 
 @pytest.mark.parametrize("kind", CRAFTED)
@@ -148,7 +149,8 @@ def test_a_merged_folder_imports_code_only_from_the_folder_the_user_gives(tmp_pa
     shard, out = tmp_path / "shard", tmp_path / "out"
     run_study(study, shard, workers=1, progress=False)
     record = next(iter(ResultStore(shard).load().values())).record
-    assert record["code"] == {"walk_trust.py": hashlib.sha256((code / "walk_trust.py").read_bytes()).hexdigest()}
+    assert record["code"] == {
+        "walk_trust.py": hashlib.sha256((code / "walk_trust.py").read_bytes()).hexdigest()}
     (shard / "study_folder.txt").write_text(str(evil))  # a shard from elsewhere names its own code
     assert main(["study", "merge", str(out), str(shard)]) == 0
     capsys.readouterr()
@@ -206,7 +208,8 @@ def test_temporary_files_of_killed_writers_are_removed_and_a_live_writers_kept(s
     folder = copied(stored, tmp_path / "out")
     live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
-        dead = [folder / POLICIES / f".tmp-{dead_pid()}-0-x.msgpack", folder / POLICIES / ".tmp-old-x.msgpack",
+        dead = [folder / POLICIES / f".tmp-{dead_pid()}-0-x.msgpack",
+                folder / POLICIES / ".tmp-old-x.msgpack",  # an older heurl's, without a pid
                 folder / "runs" / f".tmp-{dead_pid()}-1-chunk.parquet"]
         alive = folder / POLICIES / f".tmp-{live.pid}-2-x.msgpack"
         for path in [*dead, alive]:
@@ -218,6 +221,13 @@ def test_temporary_files_of_killed_writers_are_removed_and_a_live_writers_kept(s
         leftover.write_bytes(b"half")
         assert main(["study", "merge", str(merged), str(folder)]) == 0
         assert not leftover.exists()
+        # a report killed mid-write: the next report removes what it left
+        of_report = [folder / f".tmp-{dead_pid()}-4-report.md",
+                     folder / "figures" / f".tmp-{dead_pid()}-5-curves_success_rate.png"]
+        for path in of_report:
+            path.write_bytes(b"half")
+        write_report(folder)
+        assert not any(p.exists() for p in of_report)
     finally:
         live.kill()
         live.wait()
@@ -346,7 +356,8 @@ def test_a_read_only_folder_ends_in_one_line_naming_it(command, stored, tmp_path
     argv = {"report": ["study", "report", str(folder)],
             "merge": ["study", "merge", str(target), str(folder)],
             "export": ["study", "export", str(folder), "--tensorboard", str(target)],
-            "render": ["policy", "render", str(folder), run_id, "--out", str(target / "episode.gif")]}[command]
+            "render": ["policy", "render", str(folder), run_id, "--out", str(target / "episode.gif")],
+            }[command]
     assert main(argv) == 1
     line = one_error_line(capsys)
     assert str(target) in line and "Read-only file system" in line
@@ -360,10 +371,12 @@ def test_file_names_are_distinct_short_and_safe():
     labels = ["Q learning", "Q_learning", "QL", "ql", "x" * 400, "Q-学習 ε", ".tmp-x", "a/b", "a:b"]
     names = unique_slugs(labels)
     assert len({n.casefold() for n in names.values()}) == len(labels)
-    assert all(0 < len(n.encode()) <= MAX_BYTES and "/" not in n and not n.startswith(".") for n in names.values())
+    assert all(0 < len(n.encode()) <= MAX_BYTES and "/" not in n and not n.startswith(".")
+               for n in names.values())
     assert names["Q-学習 ε"].startswith("Q-学習_ε")
     assert slug("plain-name.1") == "plain-name.1"  # names that need no change keep it
-    conditions = [Condition(True, 0.1, 0.0, 0.0), Condition(True, 0.1000001, 0.0, 0.0), Condition(False, 0.0, 0.0, 0.0)]
+    conditions = [Condition(True, 0.1, 0.0, 0.0), Condition(True, 0.1000001, 0.0, 0.0),
+                  Condition(False, 0.0, 0.0, 0.0)]
     assert len(set(condition_slugs(conditions).values())) == 3
 
 

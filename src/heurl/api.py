@@ -53,11 +53,12 @@ def run_study(study: study_config.StudyConfig | str | Path | Mapping, out: str |
 
 
 class Results:
-    """The stored results of a study directory."""
+    """The stored results of a study directory; ``code``: the folder of the study's own Python files
+    (default: the one its ``study run`` recorded; docs/studies.md, "Which commands import a study's code")."""
 
-    def __init__(self, out: str | Path):
-        self.directory = Path(out)
-        self.study_results = StudyResults.load(self.directory)
+    def __init__(self, out: str | Path, code: str | Path | None = None):
+        self.directory, self.code = Path(out), (str(code) if code is not None else None)
+        self.study_results = StudyResults.load(self.directory, self.code)
 
     @property
     def runs(self) -> dict:
@@ -74,7 +75,7 @@ class Results:
         """A stored run with its policy (``heurl.policy.stored.StoredRun``); ``run`` may be an id's prefix."""
         from heurl.policy.stored import StoredRun
 
-        return StoredRun.load(self.directory, run)
+        return StoredRun.load(self.directory, run, self.code)
 
     def evaluate(self, run: str, which: str = "final", episodes: int | None = None, seed: int | None = None):
         """``heurl policy evaluate``: replay the stored evaluation, or fresh episodes with ``seed``."""
@@ -86,7 +87,7 @@ class Results:
         """``heurl policy render``: an episode as .gif, .mp4 or .png; returns the file written."""
         from heurl.policy.rendering import render_policy
 
-        return render_policy(self.directory, run, out, which, seed)
+        return render_policy(self.directory, run, out, which, seed, self.code)
 
 
 @dataclass

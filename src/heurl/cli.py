@@ -171,9 +171,10 @@ def main(argv: list[str] | None = None) -> int:
     except ChunkFailed as error:  # the chunks stored before it stay stored; a rerun resumes
         print(f"heurl: error: {error}", file=sys.stderr)
         return 1
-    except OSError as error:  # a full disk, a read-only folder: every write is atomic, nothing is half-written
-        print(f"heurl: error: {error.filename or 'a write'}: {error.strerror or error} (make room or choose a "
-              "folder you can write to, then run the command again: what is stored is intact)", file=sys.stderr)
+    except OSError as error:  # a full disk, a read-only folder: every write is atomic, none half-written
+        print(f"heurl: error: {error.filename or 'a write'}: {error.strerror or error} (make room or choose "
+              "a folder you can write to, then run the command again: what is stored is intact)",
+              file=sys.stderr)
         return 1
     return 0
 

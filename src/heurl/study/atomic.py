@@ -12,6 +12,7 @@ exports. A write that fails (a full disk, a read-only folder) removes its tempor
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import re
 import shutil
@@ -84,14 +85,15 @@ def temporary_name(path: Path) -> Path:
     return path.parent / name.encode()[:255].decode(errors="ignore")
 
 
-def remove_partial_files(folder: str | Path) -> list[Path]:
-    """Delete what a killed writer left in ``folder`` before its rename; return what was removed.
-
-    A temporary file of a process still running (a report written beside this one) is left alone."""
+def remove_partial_files(folder: str | Path, name: str | None = None) -> list[Path]:
+    """Delete what a killed writer left in ``folder`` before its rename (with ``name``: of that file
+    only); return what was removed. A temporary file of a process still running (a report written
+    beside this one) is left alone."""
     folder = Path(folder)
     if not folder.is_dir() or folder.is_symlink():
         return []
-    removed = sorted(p for p in folder.glob(f"{TEMPORARY_PREFIX}*") if not _writer_alive(p))
+    pattern = f"{TEMPORARY_PREFIX}*" + (f"-{glob.escape(name)}" if name else "")
+    removed = sorted(p for p in folder.glob(pattern) if not _writer_alive(p))
     for tmp in removed:
         if tmp.is_dir() and not tmp.is_symlink():
             shutil.rmtree(tmp, ignore_errors=True)

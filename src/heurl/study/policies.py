@@ -82,7 +82,8 @@ def runs_without_policy(root: str | Path, results) -> set[str]:
     lost = set()
     for result in results:
         path = policy_path(root, result.record, result.run_id)
-        if path is not None and (not path.is_file() or path.stat().st_size != result.record["policy"].get("bytes")):
+        if path is not None and (not path.is_file()
+                                 or path.stat().st_size != result.record["policy"].get("bytes")):
             lost.add(result.run_id)
     return lost
 

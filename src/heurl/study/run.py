@@ -140,8 +140,9 @@ def _restore_policies(store: ResultStore, results: list, records: dict, keep: st
         bars.write(f"restored the missing policy files of {len(results) - len(differ)} stored run(s)")
     if differ:
         bars.write(f"heurl: warning: {len(differ)} run(s) whose policy file was missing trained to other "
-                   f"parameters ({', '.join(differ[:3])}...): their policy is not restored; train the "
-                   "study into a fresh folder on the machine type that stored them")
+                   f"parameters, or keep other policies now ({', '.join(differ[:3])}...): their policy is "
+                   "not restored; train the study into a fresh folder, with the execution.keep_policies and "
+                   "on the machine type that stored them")
 
 
 def keep_study_versions(store: ResultStore, text: str) -> str:

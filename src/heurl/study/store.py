@@ -190,7 +190,8 @@ class ResultStore:
         return out
 
     def write_text(self, name: str, text: str) -> Path:
-        """Atomically replace ``DIR/name`` with ``text``."""
+        """Atomically replace ``DIR/name`` with ``text``, removing what a killed writer of it left."""
+        remove_partial_files(self.root, name)
         return atomic_write_text(self.root / name, text)
 
     def keep_study_version(self, text: str) -> str:
@@ -212,7 +213,8 @@ def study_versions(store: ResultStore) -> tuple[dict[str, Path], list[Path]]:
     paths = sorted(store.studies_dir.glob("*.yaml")) if store.studies_dir.is_dir() else []
     for path in paths:
         match = VERSION_NAME.fullmatch(path.name)
-        if match and path.is_file() and not path.is_symlink() and digest(path.read_bytes()) == match["digest"]:
+        plain = path.is_file() and not path.is_symlink()
+        if match and plain and digest(path.read_bytes()) == match["digest"]:
             intact[match["digest"]] = path
         else:
             damaged.append(path)
