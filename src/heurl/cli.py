@@ -6,9 +6,11 @@ import os
 import sys
 import warnings
 
-from heurl.arguments import HeurlArgumentParser, output_folder, positive_count, result_folder, scale_factor
+from heurl import arguments as types
+from heurl.arguments import HeurlArgumentParser, result_folder
 from heurl.errors import ConfigError
 from heurl.study.ray_backend import ChunkFailed
+from heurl.study.shards import parse_shard
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,71 +20,74 @@ def main(argv: list[str] | None = None) -> int:
         dest="action", required=True)
 
     run = study.add_parser("run", help="train every run of a study, resuming what is stored")
-    run.add_argument("study", help="study YAML file")
-    run.add_argument("--out", required=True, help="result directory")
-    run.add_argument("--workers", type=int, help="processes (default: the study's, else one per core)")
-    run.add_argument("--chunk-runs", type=int, help="most runs per compiled batch")
+    run.add_argument("study", type=types.checked_path, help="study YAML file")
+    run.add_argument("--out", type=types.output_folder, required=True, help="result directory")
+    run.add_argument("--workers", type=types.workers, help="processes (default: the study's, else one per core)")
+    run.add_argument("--chunk-runs", type=types.chunk_runs, help="most runs per compiled batch")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--scale", type=float, default=1.0, help="multiply every training budget (for bigger machines)")
+    run.add_argument("--scale", type=types.scale_factor, default=1.0,
+                     help="multiply every training budget (for bigger machines)")
     run.add_argument("--only", nargs="+", metavar="NAME",
                      help="train only these algorithm labels or task names (a partial study; resume adds the rest)")
-    run.add_argument("--shard", metavar="I/N", help="train only the I-th of N disjoint parts of the chunk list")
+    run.add_argument("--shard", type=parse_shard, metavar="I/N", help="train only the I-th of N disjoint parts of the chunk list")
     run.add_argument("--report", action="store_true",
                      help="write DIR/report.md as each algorithm label's runs are all stored, and at the end")
     run.add_argument("--backend", choices=("local", "ray"), help="where chunks train (default: the study's)")
-    run.add_argument("--address", help="ray: the cluster's HOST:PORT (default: start a local Ray instance)")
+    run.add_argument("--address", type=types.address, help="ray: the cluster's HOST:PORT (default: start a local Ray instance)")
 
     check = study.add_parser("check", help="validate a study file and show its plan, training nothing")
-    check.add_argument("study")
-    check.add_argument("--scale", type=float, default=1.0, help="check the study with its budgets multiplied")
-    check.add_argument("--out", help="result directory whose stored wall times the estimate uses")
-    check.add_argument("--workers", type=int, help="processes the estimate assumes (default: as study run)")
+    check.add_argument("study", type=types.checked_path)
+    check.add_argument("--scale", type=types.scale_factor, default=1.0,
+                       help="check the study with its budgets multiplied")
+    check.add_argument("--out", type=types.checked_path,
+                       help="result directory whose stored wall times the estimate uses")
+    check.add_argument("--workers", type=types.workers, help="processes the estimate assumes (default: as study run)")
     check.add_argument("--no-estimate", action="store_true", help="no time estimate (it may train a probe)")
 
     report = study.add_parser("report", help="write DIR/report.md, figures and tables from stored runs")
-    report.add_argument("dir")
+    report.add_argument("dir", type=types.checked_path)
 
     status = study.add_parser("status", help="stored, missing and set-aside runs per label and task")
-    status.add_argument("dir")
+    status.add_argument("dir", type=types.checked_path)
 
     merge = study.add_parser("merge", help="join result folders of one study (shards) into OUT")
-    merge.add_argument("out")
-    merge.add_argument("dirs", nargs="+", metavar="DIR")
+    merge.add_argument("out", type=types.output_folder)
+    merge.add_argument("dirs", type=types.checked_path, nargs="+", metavar="DIR")
 
     tune = commands.add_parser("tune", help="tune an algorithm's hyperparameters with the misleading-heuristics "
                                "paper's genetic algorithm (resumable), then retrain the fittest set")
-    tune.add_argument("tune", help="tune YAML file")
-    tune.add_argument("--out", help="tune directory (required unless --check)")
+    tune.add_argument("tune", type=types.checked_path, help="tune YAML file")
+    tune.add_argument("--out", type=types.output_folder, help="tune directory (required unless --check)")
     tune.add_argument("--check", action="store_true", help="validate the file and show the plan, training nothing")
-    tune.add_argument("--population", type=int, help="override ga.population")
-    tune.add_argument("--generations", type=int, help="override ga.generations")
-    tune.add_argument("--elites", type=int, help="override ga.elites")
-    tune.add_argument("--retrain-seeds", type=int, help="override retrain.seeds")
-    tune.add_argument("--scale", type=float, default=1.0, help="multiply the training budget")
+    tune.add_argument("--population", type=types.population, help="override ga.population")
+    tune.add_argument("--generations", type=types.generations, help="override ga.generations")
+    tune.add_argument("--elites", type=types.elites, help="override ga.elites")
+    tune.add_argument("--retrain-seeds", type=types.retrain_seeds, help="override retrain.seeds")
+    tune.add_argument("--scale", type=types.scale_factor, default=1.0, help="multiply the training budget")
     export = study.add_parser("export", help="write the stored runs' curves for other tools")
-    export.add_argument("dir")
-    export.add_argument("--tensorboard", metavar="OUT", required=True,
+    export.add_argument("dir", type=types.checked_path)
+    export.add_argument("--tensorboard", type=types.output_folder, metavar="OUT", required=True,
                         help="folder of TensorBoard runs, one per stored run (CleanRL's tag names)")
 
     init = study.add_parser("init", help="start a study file from a built-in one")
     init.add_argument("name", help="the new study's name; writes NAME.yaml")
     init.add_argument("--from", dest="source", required=True, help="built-in study, e.g. frozenlake")
-    init.add_argument("--dir", default=".", help="folder to write NAME.yaml in")
+    init.add_argument("--dir", type=types.checked_path, default=".", help="folder to write NAME.yaml in")
 
     policy = commands.add_parser("policy", help="evaluate and render the policies a study stored")
     policy = policy.add_subparsers(dest="action", required=True)
     for name, text in (("evaluate", "play a stored policy's evaluation episodes again"),
                        ("render", "an episode of a stored policy as .gif, .mp4 or .png")):
         sub = policy.add_parser(name, help=text)
-        sub.add_argument("dir", help="study result directory")
+        sub.add_argument("dir", type=types.checked_path, help="study result directory")
         sub.add_argument("run", help="run id (or its first characters)")
         sub.add_argument("--policy", choices=("final", "best"), default="final",
                          help="which stored parameters")
-        sub.add_argument("--seed", type=int, help="fresh episodes from this seed (default: the stored ones)")
+        sub.add_argument("--seed", type=types.seed, help="fresh episodes from this seed (default: the stored ones)")
         if name == "evaluate":
-            sub.add_argument("--episodes", type=int, help="episodes (default: the run's eval_episodes)")
+            sub.add_argument("--episodes", type=types.episodes, help="episodes (default: the run's eval_episodes)")
         else:
-            sub.add_argument("--out", required=True, help="FILE.gif, FILE.mp4 or FILE.png")
+            sub.add_argument("--out", type=types.checked_path, required=True, help="FILE.gif, FILE.mp4 or FILE.png")
 
     args = parser.parse_args(argv)
     warnings.formatwarning = _heurl_warnings_in_one_line(warnings.formatwarning)
@@ -98,15 +103,11 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.study.config import load_study
             from heurl.study.run import run_study
             from heurl.study.scale import scaled_study
-            from heurl.study.shards import parse_shard
 
-            workers, chunk_runs = positive_count(args.workers, "--workers"), positive_count(args.chunk_runs,
-                                                                                            "--chunk-runs")
-            shard = parse_shard(args.shard) if args.shard is not None else None
-            output_folder(args.out)
-            study = scaled_study(load_study(args.study), scale_factor(args.scale))
-            summary = run_study(study, args.out, workers, chunk_runs, not args.no_progress, args.only,
-                                shard=shard, report=args.report, backend=args.backend, address=args.address)
+            study = scaled_study(load_study(args.study), args.scale)
+            summary = run_study(study, args.out, args.workers, args.chunk_runs, not args.no_progress, args.only,
+                                shard=args.shard, report=args.report, backend=args.backend,
+                                address=args.address)
             print(f"{summary.trained} runs trained, {summary.already_stored} already stored, "
                   f"{summary.wall_time_s:.1f} s; results in {args.out}")
         elif args.action == "check":
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.study.plan import plan_chunks, plan_runs
             from heurl.study.scale import scaled_study
 
-            config = scaled_study(load_study(args.study), scale_factor(args.scale))
+            config = scaled_study(load_study(args.study), args.scale)
             runs = plan_runs(config)
             chunks = plan_chunks(config, runs)
             print(f"{config.name}: {len(runs)} runs in {len(chunks)} compiled chunks")
@@ -124,8 +125,7 @@ def main(argv: list[str] | None = None) -> int:
             if not args.no_estimate:
                 from heurl.study.estimate import estimate_study
 
-                workers = positive_count(args.workers, "--workers")
-                workers = workers or config.execution.workers or os.cpu_count() or 1
+                workers = args.workers or config.execution.workers or os.cpu_count() or 1
                 print(estimate_study(chunks, workers, args.out).describe())
         elif args.action == "report":
             from heurl.report.markdown import write_report

@@ -45,10 +45,42 @@ def episode_totals(run: StoredRun, which: str, key: jax.Array, episodes: int) ->
 
         def play(k):
             return discrete_episodes.play_episode(policy.env, heuristic, params, k, rule)[2]
-        return jax.jit(jax.vmap(play))(jax.random.split(key, episodes))
-    def evaluate(k):
-        return policy_episodes.evaluate(policy.env, heuristic, params, k, policy.act, episodes)[0]
-    return jax.jit(evaluate)(key)
+
+        def evaluate(k):
+            return jax.vmap(play)(jax.random.split(k, episodes))
+    else:
+        def evaluate(k):
+            return policy_episodes.evaluate(policy.env, heuristic, params, k, policy.act, episodes)[0]
+    program = jax.jit(evaluate).lower(key).compile()
+    check_memory(program, episodes)
+    return program(key)
+
+
+def check_memory(program, episodes: int) -> None:
+    """The compiled evaluation ``program`` of ``episodes`` episodes fits in the memory its device has
+    free; all its episodes run side by side, so what it needs grows with their number."""
+    stats = program.memory_analysis()
+    if stats is None:  # a backend that does not say
+        return
+    need = stats.temp_size_in_bytes + stats.output_size_in_bytes + stats.argument_size_in_bytes
+    free = free_memory(jax.devices()[0])
+    if free is not None and need > free:
+        raise ConfigError("--episodes", f"{episodes:,} episodes need {need / 2**30:,.1f} GiB at once, and this "
+                          f"machine has {free / 2**30:,.1f} GiB free", f"play at most {episodes * free // need:,}")
+
+
+def free_memory(device) -> int | None:
+    """Bytes free on ``device``: a GPU's own, or the host's (Linux's MemAvailable) for the CPU."""
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and "bytes_limit" in stats:
+        return stats["bytes_limit"] - stats.get("bytes_in_use", 0)
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
 
 
 def evaluate_policy(run: StoredRun, which: str = "final", episodes: int | None = None,
@@ -57,7 +89,7 @@ def evaluate_policy(run: StoredRun, which: str = "final", episodes: int | None =
     if seed is None and stored_key is None:
         raise ConfigError("--seed", f"the {which} policy has no stored evaluation to replay",
                           "give a seed for fresh episodes")
-    episodes = episodes or run.spec.config.eval_episodes
+    episodes = run.spec.config.eval_episodes if episodes is None else episodes
     if episodes < 1:
         raise ConfigError("--episodes", f"{episodes} episodes", "play at least one")
     key = jax.random.key(seed) if seed is not None else stored_key

@@ -15,6 +15,11 @@ from heurl.parsing import suggest
 from heurl.study.atomic import atomic_write_text
 
 
+# The longest study name ``init`` writes: NAME.yaml stays a usable file name, and the name fits in the
+# figure and folder names a report makes of it.
+MAX_NAME = 100
+
+
 def builtin_studies() -> dict[str, str]:
     """The text of every built-in study, by name (its file name without ``.yaml``)."""
     folder = resources.files("heurl") / "studies"
@@ -30,6 +35,11 @@ def init_study(name: str, source: str, directory: str | Path = ".") -> Path:
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", name):
         raise ConfigError("NAME", f"{name!r} is not a usable file name",
                           "use letters, digits, '_', '-' and '.'")
+    if len(name) > MAX_NAME:
+        raise ConfigError("NAME", f"is {len(name)} characters long", f"use at most {MAX_NAME}")
+    if not Path(directory).is_dir():
+        what = "is a file" if Path(directory).exists() else "does not exist"
+        raise ConfigError("--dir", f"{directory} {what}", "give an existing folder to write NAME.yaml in")
     path = Path(directory) / f"{name}.yaml"
     if path.exists():
         raise ConfigError("NAME", f"{path} exists", "choose another name or remove the file")

@@ -11,16 +11,17 @@ from __future__ import annotations
 import copy
 import dataclasses
 
+import math
+
 from heurl.algos.registry import algorithm
-from heurl.errors import ConfigError
+from heurl.arguments import scale_factor
 from heurl.study.config import StudyConfig, parse_study
 
 BUDGET_FIELDS = ("total_timesteps", "episodes", "eval_every")
 
 
 def scaled_study(study: StudyConfig, factor: float) -> StudyConfig:
-    if not factor > 0:
-        raise ConfigError("--scale", f"{factor} is not a positive factor", "e.g. --scale 10 for ten times the budget")
+    factor = scale_factor(factor)
     if factor == 1:
         return study
     data = copy.deepcopy(study.source)
@@ -30,10 +31,18 @@ def scaled_study(study: StudyConfig, factor: float) -> StudyConfig:
         item["hyperparameters"] = hyperparameters
         for name in BUDGET_FIELDS:
             if name in names:
-                hyperparameters[name] = max(1, round(getattr(entry.config, name) * factor))
+                hyperparameters[name] = scaled_budget(getattr(entry.config, name), factor)
     for task in data.get("tasks", []):
         for name in BUDGET_FIELDS:
             if name in (task.get("hyperparameters") or {}):
-                task["hyperparameters"][name] = max(1, round(task["hyperparameters"][name] * factor))
+                task["hyperparameters"][name] = scaled_budget(task["hyperparameters"][name], factor)
     data["description"] = f"{data.get('description', '')} (budgets scaled by {factor:g})".strip()
     return parse_study(data, study.folder)
+
+
+def scaled_budget(value, factor: float):
+    """A budget ``value`` times ``factor``, at least 1; a value that is no finite number, or whose product
+    is none, stays as written, for the study's parser to name."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value * factor):
+        return value
+    return max(1, round(value * factor))

@@ -104,18 +104,19 @@ class _Walk:
             raise ConfigError(path or "study", f"has a key YAML cannot read: {error}") from None
 
 
-def read_yaml(path: str | Path):
-    """The plain data (dicts, lists, scalars) of the YAML file ``path``, checked as the module says."""
+def read_yaml(path: str | Path, what: str = "study file"):
+    """The plain data (dicts, lists, scalars) of the YAML file ``path``, checked as the module says;
+    ``what`` names the file in messages (a study file, a tune file)."""
     path = Path(path)
     if path.is_dir():
-        raise ConfigError(str(path), "is a folder, not a study file", "give the path of a .yaml file")
+        raise ConfigError(str(path), f"is a folder, not a {what}", "give the path of a .yaml file")
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(str(path), "no such study file") from None
+        raise ConfigError(str(path), f"no such {what}") from None
     except UnicodeDecodeError as error:
         raise ConfigError(str(path), f"is not text (byte {error.start} is not UTF-8)",
-                          "give a study file written in YAML") from None
+                          f"give a {what} written in YAML") from None
     except OSError as error:
         raise ConfigError(str(path), f"cannot be read: {error.strerror}") from None
     return parse_yaml(text, str(path))

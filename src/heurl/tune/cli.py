@@ -17,7 +17,7 @@ def tune_command(args) -> None:
     overrides = {section: {k: v for k, v in values.items() if v is not None}
                  for section, values in overrides.items()}
     tune = load_tune(args.tune, overrides, args.scale)
-    shapes = math.prod(len(g.values()) for g in tune.space.genes if g.static)
+    shapes = math.prod(g.size() for g in tune.space.genes if g.static)
     ga = tune.ga
     print(f"{tune.name}: {ga.population} individuals x {ga.generations} generations of {tune.entry.name} on "
           f"{tune.study.tasks[0].name}, then the fittest and the untuned set on {tune.retrain.seeds} fresh "

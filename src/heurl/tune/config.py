@@ -13,14 +13,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 
 from heurl.algos.registry import algorithm as registered
+from heurl.arguments import scale_factor
 from heurl.errors import ConfigError
 from heurl.hyperparameters import param
 from heurl.parsing import check_keys, parse_dataclass, parse_value
 from heurl.study.config import StudyConfig, parse_study
-from heurl.study.scale import BUDGET_FIELDS
+from heurl.study.scale import BUDGET_FIELDS, scaled_budget
+from heurl.study.strict_yaml import read_yaml
 from heurl.tune.space import Space, parse_space
 
 
@@ -80,13 +81,7 @@ CONDITION_KEYS = {"error_rate", "noise_rate", "noise_scale"}
 def load_tune(path: str | Path, overrides: dict | None = None, scale: float = 1.0) -> TuneConfig:
     """The tune file at ``path``; ``overrides`` replace ``ga``/``retrain`` settings (``{"ga": {...}}``) and
     ``scale`` multiplies the training budget before parsing, so the stored file says what ran."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(str(path), "no such tune file") from None
-    except yaml.YAMLError as error:
-        raise ConfigError(str(path), f"is not valid YAML: {error}") from None
+    data = read_yaml(path, "tune file")
     if isinstance(data, dict):
         for section, values in (overrides or {}).items():
             if values:
@@ -97,9 +92,7 @@ def load_tune(path: str | Path, overrides: dict | None = None, scale: float = 1.
 
 def scaled(data: Any, factor: float) -> Any:
     """The tune file's data with the algorithm's budget fields (``heurl.study.scale``) multiplied."""
-    if not factor > 0:
-        raise ConfigError("--scale", f"{factor} is not a positive factor",
-                          "e.g. --scale 0.5 for half the budget")
+    factor = scale_factor(factor)
     if factor == 1 or not isinstance(data, dict) or not isinstance(data.get("algorithm"), dict):
         return data
     item = dict(data["algorithm"])
@@ -108,8 +101,8 @@ def scaled(data: Any, factor: float) -> Any:
     hyperparameters = dict(item.get("hyperparameters") or {})
     for name in BUDGET_FIELDS:
         value = hyperparameters.get(name, defaults.get(name))
-        if name in defaults and isinstance(value, (int, float)) and not isinstance(value, bool):
-            hyperparameters[name] = max(1, round(value * factor))  # other values: the parser names the field
+        if name in defaults:
+            hyperparameters[name] = scaled_budget(value, factor)
     return {**data, "algorithm": {**item, "hyperparameters": hyperparameters}}
 
 

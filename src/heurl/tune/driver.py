@@ -32,6 +32,7 @@ from heurl.study.atomic import atomic_write_text, remove_partial_files
 from heurl.study.config import heuristic_for
 from heurl.study.plan import RunSpec, conditions, heuristic_params, plan_chunks
 from heurl.study.store import ResultStore, RunResult
+from heurl.study.strict_yaml import read_yaml
 from heurl.tune.config import TuneConfig
 from heurl.tune.fitness import fitness, fitness_parts, required_records
 from heurl.tune.operators import initial_population, next_generation, ranked
@@ -214,7 +215,7 @@ def _trained(tune: TuneConfig, store: ResultStore, runs: list[RunSpec]) -> dict[
 
 def _check_same_tune(out: Path, tune: TuneConfig) -> None:
     path = out / TUNE_FILE
-    if path.exists() and yaml.safe_load(path.read_text()) != tune.source:
+    if path.exists() and read_yaml(path, "tune file") != tune.source:
         raise ConfigError("--out", f"{out} holds a tune of another file or other settings",
                           "resume with the same file and options, or choose another folder")
 

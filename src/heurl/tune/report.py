@@ -13,11 +13,11 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
-import yaml  # noqa: E402
 
 from heurl.report.markdown import table  # noqa: E402
 from heurl.study.atomic import atomic_write_text  # noqa: E402
 from heurl.study.store import ResultStore  # noqa: E402
+from heurl.study.strict_yaml import read_yaml  # noqa: E402
 from heurl.tune.driver import BASE, RETRAIN_FILE, TUNE_FILE, WINNER, stored_generations  # noqa: E402
 
 TESTS = ("test_stochastic", "test_mean")
@@ -26,7 +26,7 @@ CURVES = (("eval/success_rate", "evaluation success rate"), ("eval/task_return",
 
 def write_tune_report(directory: str | Path) -> Path:
     directory = Path(directory)
-    source = yaml.safe_load((directory / TUNE_FILE).read_text())
+    source = read_yaml(directory / TUNE_FILE, "tune file")
     records = stored_generations(directory)
     retrain_path = directory / RETRAIN_FILE
     retrain = json.loads(retrain_path.read_text()) if retrain_path.exists() else None

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from heurl.errors import ConfigError
+from heurl.study.limits import count
 from heurl.parsing import check_keys, parse_field, suggest
 
 MAX_PROGRAM_SHAPES = 10_000  # combinations of shape-changing genes checked before training
@@ -43,6 +44,14 @@ class Gene:
         if self.log:
             return float(math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low))))
         return float(self.low + u * (self.high - self.low))
+
+    def size(self) -> int:
+        """How many values ``values`` lists, without listing them (an integer range may hold 10^11)."""
+        return len(self.choices) if self.choices else self.high - self.low + 1 if self.integer else 2
+
+    def ends(self) -> tuple:
+        """The first and the last of its values."""
+        return (self.choices[0], self.choices[-1]) if self.choices else (self.low, self.high)
 
     def values(self) -> list:
         """Every value a shape-changing gene can take (its program shapes)."""
@@ -122,16 +131,17 @@ def _check_configs(space: Space, config, where: str) -> None:
     """Every program shape the space can produce passes the config's own checks (with the float genes at
     both ends of their ranges), so no individual fails after training has begun."""
     static = [g for g in space.genes if g.static]
-    shapes = math.prod(len(g.values()) for g in static)
+    shapes = math.prod(g.size() for g in static)
     if shapes > MAX_PROGRAM_SHAPES:
-        raise ConfigError(where, f"its integer and choice genes make {shapes} program shapes, each compiled "
-                          "on its own", "narrow their ranges or give them as a few choices")
+        raise ConfigError(where, f"its integer and choice genes make {count(shapes)} program shapes, each "
+                          f"compiled on its own, more than {MAX_PROGRAM_SHAPES:,}",
+                          "narrow their ranges or give them as a few choices")
     floats = [g for g in space.genes if not g.static]
     check = getattr(config, "check", None)
     if check is None:
         return
     for combination in itertools.product(*(g.values() for g in static)):
-        for end in ((g.values()[0] for g in floats), (g.values()[-1] for g in floats)):
+        for end in ((g.ends()[0] for g in floats), (g.ends()[1] for g in floats)):
             values = {**dict(zip([g.name for g in static], combination)),
                       **dict(zip([g.name for g in floats], end))}
             try:
