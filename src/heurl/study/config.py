@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from heurl import envs
+from heurl.arguments import address
 from heurl.algos.registry import algorithm
 from heurl.envs.observed import ObservedEnv
 from heurl.envs.protocol_check import check_environment
@@ -93,6 +94,8 @@ class ExecutionSpec:
     backend: Literal["local", "ray"] = "local"  # ray: each chunk a Ray task (docs/scale.md)
     address: str | None = None  # ray: the cluster's address (HOST:PORT); None: start a local Ray instance
     retries: int = param(3, within=(0, None))  # ray: reruns of a chunk whose worker or node died
+    # ray: how long the driver waits for a cluster at ``address`` to answer before it gives up
+    connect_timeout_s: float = param(30.0, within=(0.0, None))
     workers: int = param(0, within=(0, None))  # processes; 0: one per GPU, else one per CPU core
     chunk_runs: int = param(0, within=(0, None))  # runs per compiled batch; 0: split each group across workers
     # runs of a chunk that its program trains side by side (vmap); the others take turns in the same
@@ -222,7 +225,7 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
         seeds=seeds,
         evaluation=evaluation,
         analysis=parse_dataclass(AnalysisSpec, data.get("analysis"), "analysis"),
-        execution=parse_dataclass(ExecutionSpec, data.get("execution"), "execution"),
+        execution=_execution(data.get("execution")),
         source=data,
         folder=folder,
     )
@@ -401,3 +404,10 @@ def configs_of(entry: AlgorithmEntry, task: TaskSpec) -> list:
     names = list(entry.sweep)
     return [dataclasses.replace(config, **dict(zip(names, values)))
             for values in itertools.product(*(entry.sweep[n] for n in names))]
+
+
+def _execution(data) -> ExecutionSpec:
+    execution = parse_dataclass(ExecutionSpec, data, "execution")
+    if execution.address is not None:
+        address(execution.address, "execution.address")
+    return execution

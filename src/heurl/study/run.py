@@ -65,7 +65,7 @@ def _backend(execution: ExecutionSpec, workers: int | None):
         from heurl.study.ray_backend import ray_cluster
 
         cpus = workers or execution.workers or os.cpu_count() or 1  # of a local Ray instance
-        with ray_cluster(execution.address, cpus, execution.retries) as cluster:
+        with ray_cluster(execution.address, cpus, execution.retries, execution.connect_timeout_s) as cluster:
             yield cluster.run_chunks, cluster.gpus
         return
     gpus = visible_gpus()
