@@ -119,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
             runs = plan_runs(config)
             chunks = plan_chunks(config, runs)
             print(f"{config.name}: {len(runs)} runs in {len(chunks)} compiled chunks")
+            from heurl.user_code import imports
+
+            print("".join(f"imports {name} (its top-level code runs)\n" for name in imports), end="")
             from heurl.study.overview import chunk_lines
 
             print("\n".join(chunk_lines(chunks)))

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
+from heurl.user_code import imported
 
 
 def is_import_path(name: str) -> bool:
@@ -34,7 +35,10 @@ def resolve_import(name: str, field: str, folder: str | None = None):
         raise ConfigError(field, f"{name!r} is not an import path", "write it as package.module:attribute")
     importable(folder)
     try:
-        module = importlib.import_module(module_name)
+        module = importlib.import_module(module_name) if module_name in sys.modules else imported(
+            module_name, field, lambda: importlib.import_module(module_name))
+    except ConfigError:
+        raise
     except ModuleNotFoundError as error:
         if error.name and module_name.startswith(error.name):
             raise ConfigError(field, f"no module {module_name!r}",

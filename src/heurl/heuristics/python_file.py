@@ -6,8 +6,9 @@ The file holds a ``jax.numpy`` function, as a person or a language model would w
     kind: reward      def reward(obs, action, next_obs): ...   -> H, an additive heuristic reward
 
 for one transition (heurl vmaps it), returning one number. ``file`` is relative to the study file's
-folder. The file is imported in the study's own process only, and its top-level code runs once per
-process: modules are kept by path and content hash (``load_module``), and a file edited after the
+folder. The file is code: importing it runs its top-level code (``study check`` says so), bounded in time
+and with its ``sys.exit`` caught (``heurl.user_code``). It is imported in the study's own processes only,
+once per process: modules are kept by path and content hash (``load_module``), and a file edited after the
 study was checked is refused rather than silently mixed. Its content hash is part of every run's
 identity, so editing the heuristic makes new runs instead of reusing stored ones.
 """
@@ -29,6 +30,7 @@ from heurl.heuristics.task_heuristics import never_on_route
 from heurl.heuristics.transition_reward import TransitionReward
 from heurl.hyperparameters import param
 from heurl.parsing import parse_dataclass, suggest
+from heurl.user_code import imported
 
 _modules: dict[tuple[str, str], object] = {}  # (resolved path, sha256) -> module, in this process
 
@@ -58,9 +60,11 @@ def load_module(path: Path, digest: str, field: str):
                           f"{error.msg}", "fix the file") from None
     sys.modules[name] = module  # dataclasses and pickling inside the file look their module up by name
     try:
-        exec(code, module.__dict__)
+        imported(path.name, f"{field}.file", lambda: exec(code, module.__dict__), path)
     except Exception as error:
         del sys.modules[name]
+        if isinstance(error, ConfigError):
+            raise
         raise ConfigError(f"{field}.file", f"{path.name} fails to import: {type(error).__name__}: {error} "
                           f"(line {_user_line(error, path)})", "fix the file's top-level code") from None
     _modules[key] = module
