@@ -60,7 +60,7 @@ def whole_number(low: int, high: int, what: str, fix: str = ""):
 
 
 workers = whole_number(1, MAX_WORKERS, "a number of worker processes",
-                       "leave it out for the study's setting (default: one per core)")
+                       "leave it out for the study's setting, else one per core")
 chunk_runs = whole_number(1, MAX_RUNS, "a number of runs per chunk",
                           "leave it out for the study's setting")
 seed = whole_number(0, UINT32_MAX, "a 32-bit seed")
@@ -99,6 +99,8 @@ def scale_factor(value: float | str, field: str = "--scale") -> float:
 
 def checked_path(text: str, field: str = "") -> str:
     """A path the operating system can take: no NUL byte, no name longer than a file name may be."""
+    if not text.strip():
+        raise ConfigError(field, "is empty", "give a path")
     if "\0" in text:
         raise ConfigError(field, "holds a NUL byte, which no path may", "give the path as a file name")
     encoded = os.fsencode(text)

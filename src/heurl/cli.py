@@ -13,7 +13,9 @@ from heurl.study.ray_backend import ChunkFailed
 from heurl.study.shards import parse_shard
 
 
-def main(argv: list[str] | None = None) -> int:
+def command_parser() -> HeurlArgumentParser:
+    """Every subcommand and its arguments, each typed (``heurl.arguments``), so that parsing alone
+    refuses a bad value."""
     parser = HeurlArgumentParser(prog="heurl", description="RL guided by heuristics that may be wrong")
     commands = parser.add_subparsers(dest="command", required=True)
     study = commands.add_parser("study", help="run, check and report studies").add_subparsers(
@@ -51,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     status.add_argument("dir", type=types.checked_path)
 
     merge = study.add_parser("merge", help="join result folders of one study (shards) into OUT")
-    merge.add_argument("out", type=types.output_folder)
+    merge.add_argument("out", type=types.output_folder, metavar="OUT")
     merge.add_argument("dirs", type=types.checked_path, nargs="+", metavar="DIR")
 
     tune = commands.add_parser("tune", help="tune an algorithm's hyperparameters with the misleading-heuristics "
@@ -88,8 +90,11 @@ def main(argv: list[str] | None = None) -> int:
             sub.add_argument("--episodes", type=types.episodes, help="episodes (default: the run's eval_episodes)")
         else:
             sub.add_argument("--out", type=types.checked_path, required=True, help="FILE.gif, FILE.mp4 or FILE.png")
+    return parser
 
-    args = parser.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    args = command_parser().parse_args(argv)
     warnings.formatwarning = _heurl_warnings_in_one_line(warnings.formatwarning)
     try:
         if args.command == "tune":
