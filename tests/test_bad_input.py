@@ -228,15 +228,16 @@ def study_file(tmp_path) -> Path:
 
 
 @pytest.mark.parametrize("flags, field, problem", [
-    (["--chunk-runs", "-1"], "--chunk-runs", "not a positive count"),
-    (["--chunk-runs", "0"], "--chunk-runs", "not a positive count"),
-    (["--workers", "-5"], "--workers", "not a positive count"),
-    (["--workers", "many"], "--workers", "invalid int value"),
+    (["--chunk-runs", "-1"], "--chunk-runs", "-1 is not a number of runs per chunk from 1"),
+    (["--chunk-runs", "0"], "--chunk-runs", "0 is not a number of runs per chunk from 1"),
+    (["--workers", "-5"], "--workers", "-5 is not a number of worker processes from 1"),
+    (["--workers", "many"], "--workers", "'many' is not a whole number"),
     (["--scale", "inf"], "--scale", "finite positive"),
     (["--scale", "nan"], "--scale", "finite positive"),
     (["--scale", "0"], "--scale", "finite positive"),
     (["--scale", "-2"], "--scale", "finite positive"),
-    (["--scale", "1e300"], "algorithms[0].hyperparameters.episodes", "32-bit"),
+    (["--scale", "1e300"], "--scale", "more than a 32-bit counter holds"),
+    (["--scale", "2e7"], "algorithms[0].hyperparameters.episodes", "32-bit"),
 ], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
 def test_bad_run_arguments_are_refused_before_any_run(flags, field, problem, study_file, tmp_path, capsys):
     out = tmp_path / "out"
