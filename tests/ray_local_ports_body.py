@@ -17,7 +17,8 @@ import subprocess
 import sys
 
 OUTWARD = "198.51.100.7"  # TEST-NET-2: reaches nothing
-SETUP = [["ip", "link", "set", "lo", "up"], ["ip", "link", "add", "heurl0", "type", "veth", "peer", "name", "heurl1"],
+SETUP = [["ip", "link", "set", "lo", "up"],
+         ["ip", "link", "add", "heurl0", "type", "veth", "peer", "name", "heurl1"],
          ["ip", "addr", "add", f"{OUTWARD}/24", "dev", "heurl0"], ["ip", "link", "set", "heurl1", "up"],
          ["ip", "link", "set", "heurl0", "up"], ["ip", "route", "add", "default", "via", "198.51.100.1"]]
 

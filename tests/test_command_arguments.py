@@ -48,7 +48,8 @@ def test_a_wide_integer_gene_that_is_no_program_shape_is_accepted():
     """A traced (float) gene never lists its values; an integer one that shapes programs only when few."""
     from heurl.tune.config import parse_tune
 
-    tune = parse_tune(dict(TINY_TUNE, space=dict(alpha=dict(low=1e-6, high=0.9), eval_episodes=dict(low=1, high=9))))
+    space = dict(alpha=dict(low=1e-6, high=0.9), eval_episodes=dict(low=1, high=9))
+    tune = parse_tune(dict(TINY_TUNE, space=space))
     assert [g.size() for g in tune.space.genes] == [2, 9]
 
 
@@ -101,8 +102,9 @@ def test_episodes_beyond_free_memory_are_refused_naming_how_many_fit(monkeypatch
     need = program.memory_analysis().temp_size_in_bytes
     assert need > 20 * 2**30  # at least 200 bytes an episode
     monkeypatch.setattr(evaluation, "free_memory", lambda device: 2**30)
-    with pytest.raises(ConfigError, match=r"^--episodes: 100,000,000 episodes need [\d,.]+ GiB at once, and this "
-                                          r"machine has 1.0 GiB free \(play at most [\d,]+\)$") as refusal:
+    message = r"^--episodes: 100,000,000 episodes need [\d,.]+ GiB at once, and this machine has 1.0 GiB " \
+              r"free \(play at most [\d,]+\)$"
+    with pytest.raises(ConfigError, match=message) as refusal:
         evaluation.check_memory(program, episodes)
     most = int(refusal.value.fix.removeprefix("play at most ").replace(",", ""))
     assert 0 < most < episodes * 2**30 / need + 1

@@ -39,7 +39,8 @@ def is_loopback(local: str) -> bool:
 
 def test_is_loopback_reads_ss_addresses():
     assert is_loopback("127.0.0.1:6379") and is_loopback("[::ffff:127.0.0.1]:1") and is_loopback("[::1]:2")
-    assert not any(map(is_loopback, ["*:6379", "0.0.0.0:1", "[::]:2", "198.51.100.7:3", "[::ffff:10.0.0.1]:4"]))
+    outward = ["*:6379", "0.0.0.0:1", "[::]:2", "198.51.100.7:3", "[::ffff:10.0.0.1]:4"]
+    assert not any(map(is_loopback, outward))
 
 
 @pytest.mark.skipif(not can_unshare(), reason="needs root and unshare -n, for a network namespace of its own")
@@ -86,8 +87,9 @@ def silent_cluster(tmp_path: Path, connect_timeout_s: float):
     waits ``connect_timeout_s`` for a cluster there."""
     server = socket.create_server(("127.0.0.1", 0))
     study = tmp_path / "study.yaml"
-    study.write_text(yaml.safe_dump(dict(TINY, execution=dict(backend="ray", connect_timeout_s=connect_timeout_s,
-                                                              address=f"127.0.0.1:{server.getsockname()[1]}"))))
+    execution = dict(backend="ray", connect_timeout_s=connect_timeout_s,
+                     address=f"127.0.0.1:{server.getsockname()[1]}")
+    study.write_text(yaml.safe_dump(dict(TINY, execution=execution)))
     return server, study
 
 
@@ -108,7 +110,8 @@ def test_sigterm_while_connecting_ends_the_driver_at_once(tmp_path):
         stderr = driver.communicate(timeout=60)[1]
     assert time.monotonic() - sent < 3, stderr
     assert driver.returncode == 128 + signal.SIGTERM, stderr
-    assert stderr.splitlines()[-1] == f"heurl: error: --address: ended by SIGTERM while connecting to {address}"
+    assert stderr.splitlines()[-1] == f"heurl: error: --address: ended by SIGTERM while connecting to " \
+                                      f"{address}"
     assert not (tmp_path / "out" / "runs").exists()
 
 

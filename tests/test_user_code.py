@@ -31,9 +31,9 @@ def one_second(monkeypatch):
 def test_a_heuristic_file_that_never_finishes_importing_is_refused_naming_its_line(text, line, tmp_path,
                                                                                    one_second):
     start = time.monotonic()
-    with pytest.raises(ConfigError, match=rf"^heuristic.file: h.py did not finish importing in 1 s \(it was "
-                                          rf"running line {line} of h.py\) \(fix its top-level code, or allow "
-                                          rf"more time with {TIMEOUT_VARIABLE}=SECONDS\)$"):
+    with pytest.raises(ConfigError, match=rf"^heuristic.file: h.py did not finish importing in 1 s \(it "
+                                          rf"was running line {line} of h.py\) \(fix its top-level code, or "
+                                          rf"allow more time with {TIMEOUT_VARIABLE}=SECONDS\)$"):
         python_heuristic(tmp_path, text + PHI)
     assert time.monotonic() - start < 10
     assert "heurl_heuristic_h_" not in " ".join(sys.modules)  # the half-imported module is not kept
@@ -74,18 +74,19 @@ def test_sys_exit_at_import_is_refused_naming_the_file(tmp_path):
 def test_a_module_by_import_path_is_bounded_and_its_exit_caught(tmp_path, one_second):
     (tmp_path / "loops_forever.py").write_text(LOOP)
     (tmp_path / "exits_early.py").write_text("raise SystemExit('bye')\n")
-    with pytest.raises(ConfigError, match=r"^env.name: loops_forever did not finish importing in 1 s \(it was "
-                                          r"running line 3 of loops_forever.py\)"):
+    with pytest.raises(ConfigError, match=r"^env.name: loops_forever did not finish importing in 1 s \(it "
+                                          r"was running line 3 of loops_forever.py\)"):
         resolve_import("loops_forever:make_env", "env.name", str(tmp_path))
-    with pytest.raises(ConfigError, match=r"^env.name: exits_early calls sys.exit\('bye'\) while it is imported "
-                                          r"\(line 1 of exits_early.py\)"):
+    with pytest.raises(ConfigError, match=r"^env.name: exits_early calls sys.exit\('bye'\) while it is "
+                                          r"imported \(line 1 of exits_early.py\)"):
         resolve_import("exits_early:make_env", "env.name", str(tmp_path))
 
 
 @pytest.mark.parametrize("value", ["0", "-1", "soon", "nan", "inf"])
 def test_a_bad_time_limit_is_refused(value, monkeypatch):
     monkeypatch.setenv(TIMEOUT_VARIABLE, value)
-    with pytest.raises(ConfigError, match=f"^{TIMEOUT_VARIABLE}: '{value}' is not a positive number of seconds"):
+    with pytest.raises(ConfigError, match=f"^{TIMEOUT_VARIABLE}: '{value}' is not a positive number of "
+                                          "seconds"):
         import_timeout_s()
 
 
@@ -106,9 +107,10 @@ def test_study_check_says_that_it_runs_the_files_top_level_code(tmp_path, capsys
 
 def test_study_check_of_a_file_that_loops_ends_with_one_line(tmp_path):
     study = heuristic_study(tmp_path, LOOP + PHI)
-    done = subprocess.run([sys.executable, "-m", "heurl.cli", "study", "check", str(study)], capture_output=True,
-                          text=True, timeout=300, env=dict(os.environ, **{TIMEOUT_VARIABLE: "2"}))
+    done = subprocess.run([sys.executable, "-m", "heurl.cli", "study", "check", str(study)],
+                          capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, **{TIMEOUT_VARIABLE: "2"}))
     assert done.returncode == 2 and done.stdout == "", done
-    assert done.stderr.splitlines() == ["heurl: error: heuristic.file: h.py did not finish importing in 2 s (it was "
-                                        "running line 3 of h.py) (fix its top-level code, or allow more time "
-                                        f"with {TIMEOUT_VARIABLE}=SECONDS)"]
+    assert done.stderr.splitlines() == ["heurl: error: heuristic.file: h.py did not finish importing in 2 s "
+                                        "(it was running line 3 of h.py) (fix its top-level code, or allow "
+                                        f"more time with {TIMEOUT_VARIABLE}=SECONDS)"]

@@ -112,7 +112,8 @@ def checked_path(text: str, field: str = "") -> str:
 
 
 # HOST:PORT, the host a name, an IPv4 address or a bracketed IPv6 address
-ADDRESS = re.compile(r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?):(?P<port>\d{1,5})")
+ADDRESS = re.compile(r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?)"
+                     r":(?P<port>\d{1,5})")
 
 
 def address(text: str, field: str = "--address") -> str:

@@ -24,18 +24,21 @@ def command_parser() -> HeurlArgumentParser:
     run = study.add_parser("run", help="train every run of a study, resuming what is stored")
     run.add_argument("study", type=types.checked_path, help="study YAML file")
     run.add_argument("--out", type=types.output_folder, required=True, help="result directory")
-    run.add_argument("--workers", type=types.workers, help="processes (default: the study's, else one per core)")
+    run.add_argument("--workers", type=types.workers,
+                     help="processes (default: the study's, else one per core)")
     run.add_argument("--chunk-runs", type=types.chunk_runs, help="most runs per compiled batch")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--scale", type=types.scale_factor, default=1.0,
                      help="multiply every training budget (for bigger machines)")
     run.add_argument("--only", nargs="+", metavar="NAME",
                      help="train only these algorithm labels or task names (a partial study; resume adds the rest)")
-    run.add_argument("--shard", type=parse_shard, metavar="I/N", help="train only the I-th of N disjoint parts of the chunk list")
+    run.add_argument("--shard", type=parse_shard, metavar="I/N",
+                     help="train only the I-th of N disjoint parts of the chunk list")
     run.add_argument("--report", action="store_true",
                      help="write DIR/report.md as each algorithm label's runs are all stored, and at the end")
     run.add_argument("--backend", choices=("local", "ray"), help="where chunks train (default: the study's)")
-    run.add_argument("--address", type=types.address, help="ray: the cluster's HOST:PORT (default: start a local Ray instance)")
+    run.add_argument("--address", type=types.address,
+                     help="ray: the cluster's HOST:PORT (default: start a local Ray instance)")
 
     check = study.add_parser("check", help="validate a study file and show its plan, training nothing")
     check.add_argument("study", type=types.checked_path)
@@ -43,7 +46,8 @@ def command_parser() -> HeurlArgumentParser:
                        help="check the study with its budgets multiplied")
     check.add_argument("--out", type=types.checked_path,
                        help="result directory whose stored wall times the estimate uses")
-    check.add_argument("--workers", type=types.workers, help="processes the estimate assumes (default: as study run)")
+    check.add_argument("--workers", type=types.workers,
+                       help="processes the estimate assumes (default: as study run)")
     check.add_argument("--no-estimate", action="store_true", help="no time estimate (it may train a probe)")
 
     report = study.add_parser("report", help="write DIR/report.md, figures and tables from stored runs")
@@ -85,11 +89,14 @@ def command_parser() -> HeurlArgumentParser:
         sub.add_argument("run", help="run id (or its first characters)")
         sub.add_argument("--policy", choices=("final", "best"), default="final",
                          help="which stored parameters")
-        sub.add_argument("--seed", type=types.seed, help="fresh episodes from this seed (default: the stored ones)")
+        sub.add_argument("--seed", type=types.seed,
+                         help="fresh episodes from this seed (default: the stored ones)")
         if name == "evaluate":
-            sub.add_argument("--episodes", type=types.episodes, help="episodes (default: the run's eval_episodes)")
+            sub.add_argument("--episodes", type=types.episodes,
+                             help="episodes (default: the run's eval_episodes)")
         else:
-            sub.add_argument("--out", type=types.checked_path, required=True, help="FILE.gif, FILE.mp4 or FILE.png")
+            sub.add_argument("--out", type=types.checked_path, required=True,
+                             help="FILE.gif, FILE.mp4 or FILE.png")
     return parser
 
 
@@ -110,8 +117,8 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.study.scale import scaled_study
 
             study = scaled_study(load_study(args.study), args.scale)
-            summary = run_study(study, args.out, args.workers, args.chunk_runs, not args.no_progress, args.only,
-                                shard=args.shard, report=args.report, backend=args.backend,
+            summary = run_study(study, args.out, args.workers, args.chunk_runs, not args.no_progress,
+                                args.only, shard=args.shard, report=args.report, backend=args.backend,
                                 address=args.address)
             print(f"{summary.trained} runs trained, {summary.already_stored} already stored, "
                   f"{summary.wall_time_s:.1f} s; results in {args.out}")

@@ -65,8 +65,9 @@ def check_memory(program, episodes: int) -> None:
     need = stats.temp_size_in_bytes + stats.output_size_in_bytes + stats.argument_size_in_bytes
     free = free_memory(jax.devices()[0])
     if free is not None and need > free:
-        raise ConfigError("--episodes", f"{episodes:,} episodes need {need / 2**30:,.1f} GiB at once, and this "
-                          f"machine has {free / 2**30:,.1f} GiB free", f"play at most {episodes * free // need:,}")
+        raise ConfigError("--episodes", f"{episodes:,} episodes need {need / 2**30:,.1f} GiB at once, and "
+                          f"this machine has {free / 2**30:,.1f} GiB free",
+                          f"play at most {episodes * free // need:,}")
 
 
 def free_memory(device) -> int | None:

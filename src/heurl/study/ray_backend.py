@@ -184,7 +184,8 @@ def _wait_for_listener(address: str, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while True:
         try:
-            with socket.create_connection((host, port), timeout=max(0.1, min(2.0, deadline - time.monotonic()))):
+            left = deadline - time.monotonic()
+            with socket.create_connection((host, port), timeout=max(0.1, min(2.0, left))):
                 return
         except socket.gaierror as error:
             raise ConfigError("--address", f"{host} is no host this machine can find: {error.strerror}",
