@@ -115,3 +115,14 @@ def test_episodes_beyond_free_memory_are_refused_naming_how_many_fit(monkeypatch
 def test_free_memory_is_the_hosts_for_the_cpu():
     free = evaluation.free_memory(jax.devices("cpu")[0])
     assert free is None or 0 < free < 2**50
+
+
+def test_a_render_into_a_folder_and_an_estimate_from_a_file_are_refused(tmp_path, capsys):
+    file = tmp_path / "a_file"
+    file.write_text("x")
+    assert refused(["policy", "render", str(tmp_path), "abc", "--out", str(tmp_path)], capsys) == \
+        f"--out: {tmp_path} is a folder (give the name of the file to write)"
+    assert refused(["policy", "render", str(tmp_path), "abc", "--out", f"{file}/x.gif"], capsys).startswith(
+        f"--out: {file} is a file")
+    assert refused(["study", "check", str(file), "--out", str(file)], capsys) == \
+        f"--out: {file} is a file (give a result folder)"

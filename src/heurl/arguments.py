@@ -151,6 +151,23 @@ def output_folder(path: str, field: str = "--out") -> Path:
     return out
 
 
+def output_file(path: str, field: str = "--out") -> Path:
+    """A file to write: not a folder, in a folder ``output_folder`` accepts (made on the write)."""
+    out = Path(checked_path(path, field))
+    if out.is_dir():
+        raise ConfigError(field, f"{path} is a folder", "give the name of the file to write")
+    output_folder(str(out.absolute().parent), field)
+    return out
+
+
+def existing_folder(path: str, field: str = "--out") -> Path:
+    """A folder to read from where it exists: a file there is refused, a missing folder is none."""
+    folder = Path(checked_path(path, field))
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(field, f"{path} is a file", "give a result folder")
+    return folder
+
+
 def result_folder(path: str, study_file: str) -> Path:
     """A folder that ``heurl study run`` wrote: it exists and holds its study file."""
     folder = Path(checked_path(path, path))

@@ -44,7 +44,7 @@ def command_parser() -> HeurlArgumentParser:
     check.add_argument("study", type=types.checked_path)
     check.add_argument("--scale", type=types.scale_factor, default=1.0,
                        help="check the study with its budgets multiplied")
-    check.add_argument("--out", type=types.checked_path,
+    check.add_argument("--out", type=types.existing_folder,
                        help="result directory whose stored wall times the estimate uses")
     check.add_argument("--workers", type=types.workers,
                        help="processes the estimate assumes (default: as study run)")
@@ -95,7 +95,7 @@ def command_parser() -> HeurlArgumentParser:
             sub.add_argument("--episodes", type=types.episodes,
                              help="episodes (default: the run's eval_episodes)")
         else:
-            sub.add_argument("--out", type=types.checked_path, required=True,
+            sub.add_argument("--out", type=types.output_file, required=True,
                              help="FILE.gif, FILE.mp4 or FILE.png")
     return parser
 
