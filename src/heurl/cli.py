@@ -101,7 +101,10 @@ def command_parser() -> HeurlArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = command_parser().parse_args(argv)
+    try:
+        args = command_parser().parse_args(argv)
+    except SystemExit as exit_:  # a refused argument (its line is printed), or --help
+        return exit_.code
     warnings.formatwarning = _heurl_warnings_in_one_line(warnings.formatwarning)
     try:
         if args.command == "tune":
