@@ -34,7 +34,8 @@ class HeurlArgumentParser(argparse.ArgumentParser):
         field = field.removeprefix("argument ") or self.prog
         # argparse calls this while it handles the ArgumentError it raised for a type function's refusal,
         # which that error's context holds: its own problem and fix, under the argument's name
-        refusal = getattr(sys.exc_info()[1], "__context__", None)
+        handled = sys.exc_info()[1]
+        refusal = handled.__context__ if isinstance(handled, argparse.ArgumentError) else None
         if isinstance(refusal, ConfigError):
             error = ConfigError(field, refusal.problem, refusal.fix)
         else:
