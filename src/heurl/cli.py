@@ -129,17 +129,18 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.study.config import load_study
             from heurl.study.plan import plan_chunks, plan_runs
             from heurl.study.scale import scaled_study
+            from heurl.user_code import imports
 
+            before = len(imports)
             config = scaled_study(load_study(args.study), args.scale)
             runs = plan_runs(config)
             chunks = plan_chunks(config, runs)
             print(f"{config.name}: {len(runs)} runs in {len(chunks)} compiled chunks")
-            from heurl.user_code import imports
-
-            print("".join(f"imports {name} (its top-level code runs)\n" for name in imports), end="")
             from heurl.study.overview import chunk_lines
 
             print("\n".join(chunk_lines(chunks)))
+            # the study's own code that checking it ran (each worker of a run imports it too)
+            print("".join(f"imports {name} (its top-level code runs)\n" for name in imports[before:]), end="")
             if not args.no_estimate:
                 from heurl.study.estimate import estimate_study
 
