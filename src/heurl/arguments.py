@@ -18,11 +18,9 @@ import tempfile
 from pathlib import Path
 
 from heurl.errors import ConfigError, one_line
+from heurl.study.limits import INT32_MAX, MAX_RUNS, UINT32_MAX  # a chunk holds no more runs than a study
 
-INT32_MAX = 2**31 - 1  # heurl.study.limits, which imports JAX's world; a command parses before that
-UINT32_MAX = 2**32 - 1  # a seed: jax.random.key takes a uint32
 MAX_WORKERS = 1024  # processes: more than any one machine trains side by side
-MAX_RUNS = 1_000_000  # heurl.study.limits.MAX_RUNS: more runs per chunk than a study may plan is no limit
 NAME_MAX, PATH_MAX = 255, 4096  # bytes in one file name and in a whole path (Linux; macOS allows less)
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from heurl import envs
-from heurl.arguments import address
 from heurl.algos.registry import algorithm
+from heurl.arguments import address
 from heurl.envs.observed import ObservedEnv
 from heurl.envs.protocol_check import check_environment
 from heurl.errors import ConfigError, shown
