@@ -47,7 +47,11 @@ def worker_pid() -> int:
 
 def main(report_path: str) -> None:
     for command in SETUP:
-        subprocess.run(command, check=True)
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode:  # a kernel without veth pairs, say: the test cannot offer Ray an outward address
+            with open(report_path, "w") as file:
+                json.dump(dict(skip=f"{' '.join(command)}: {done.stderr.strip()}"), file)
+            return
     import ray
 
     from heurl.study.ray_backend import ray_cluster

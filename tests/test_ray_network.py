@@ -52,6 +52,8 @@ def test_a_local_ray_instance_listens_on_loopback_alone(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-5000:]
     report = json.loads(report_path.read_text())
+    if "skip" in report:
+        pytest.skip(report["skip"])
     assert report["outward"] == "198.51.100.7"  # Ray had an outward address to take, and did not
     sockets = report["sockets"]
     assert {"gcs_server", "raylet"} <= {s["process"] for s in sockets}, sockets
