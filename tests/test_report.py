@@ -9,6 +9,7 @@ import yaml
 from heurl.analysis.results import StudyResults
 from heurl.analysis.tolerance import bootstrapped_thresholds, threshold_orders, tolerance_table
 from heurl.cli import main
+from heurl.study.config import parse_study
 from tests.test_store_and_resume import TINY
 
 
@@ -84,10 +85,16 @@ def test_a_suite_report_has_a_section_and_csv_rows_per_task(tmp_path):
     assert (out / "figures" / "small_curves_success_rate.png").is_file()
 
 
-def test_table_1_stands_only_beside_the_algorithms_the_paper_ran():
+def test_table_1_stands_only_beside_the_algorithms_and_tasks_the_paper_ran():
     from heurl.algos.dqn import DQNConfig
     from heurl.report.markdown import paper_row
+    from heurl.study.builtin import builtin_studies
 
-    assert paper_row("dqn", DQNConfig()) == (0.1, 0.3)
-    assert paper_row("dqn", DQNConfig(heuristic_at="replay")) is None
-    assert paper_row("hepo", object()) is None
+    frozen_lake = parse_study(yaml.safe_load(builtin_studies()["frozenlake"])).tasks[0]
+    assert paper_row("dqn", DQNConfig(), frozen_lake) == (0.1, 0.3)
+    assert paper_row("dqn", DQNConfig(heuristic_at="replay"), frozen_lake) is None
+    assert paper_row("hepo", object(), frozen_lake) is None
+    assert paper_row("sac", object(), frozen_lake) is None  # the paper ran SAC on Point Maze only
+    other_map = parse_study({**TINY, "env": {"name": "FrozenLake", "map": "FL-B"},
+                             "heuristic": {"name": "path_potential"}})
+    assert paper_row("qlearning", object(), other_map.tasks[0]) is None

@@ -31,18 +31,65 @@ def slug(text: str) -> str:
     return "".join(ch if ch.isalnum() or ch in ".-" else "_" for ch in text)
 
 
+def route_cells(task, env):
+    """The cells of the route a task's heuristic recommends, for drawing on its map; None where the
+    heuristic names none (only the map heuristics path_potential and region draw one)."""
+    route = getattr(task.heuristic, "route", None)
+    return route(env, task.env.options) if callable(route) else None
+
+
+def _band(ax, results: StudyResults, label: str, condition: Condition, metric: str, task: str, color,
+          name: str) -> None:
+    """The mean across seeds, and a band from the 1st to the 9th decile."""
+    values = results.series(label, condition, metric, task)
+    if not len(values):
+        return
+    x = results.series(label, condition, "eval/x", task)[0]
+    d1, d9 = np.quantile(values, [0.1, 0.9], axis=0)
+    ax.plot(x, values.mean(0), color=color, label=f"{name} (n={len(values)})")
+    ax.fill_between(x, d1, d9, color=color, alpha=0.2, linewidth=0)
+
+
 def _plot_curves(ax, results: StudyResults, condition: Condition, metric: str, task: str) -> None:
     for i, label in enumerate(results.labels):
-        values = results.series(label, condition, metric, task)
-        if not len(values):
-            continue
-        x = results.series(label, condition, "eval/x", task)[0]
-        d1, d9 = np.quantile(values, [0.1, 0.9], axis=0)
-        color = COLORS[i % len(COLORS)]
-        ax.plot(x, values.mean(0), color=color, label=f"{label} (n={len(values)})")
-        ax.fill_between(x, d1, d9, color=color, alpha=0.2, linewidth=0)
+        _band(ax, results, label, condition, metric, task, COLORS[i % len(COLORS)], label)
     ax.set_title(condition.label)
     ax.grid(alpha=0.3)
+
+
+def _figure_title(results: StudyResults, task: str) -> str:
+    """The study's name, and the task's where the study has several."""
+    return results.study.name + (f", {task}" if len(results.tasks) > 1 else "")
+
+
+def algorithm_curves(results: StudyResults, out_dir: Path, task: str, metric: str = "eval/success_rate",
+                     ylabel: str = "evaluation success rate") -> dict[str, Path]:
+    """Per algorithm label, one figure with a line per condition (mean across seeds, 1st-9th decile
+    band): how far that algorithm tolerates the heuristic as its errors grow."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
+    cmap = plt.get_cmap("viridis")
+    corrupted = [c for c in results.conditions if c.uses_heuristic]
+    paths = {}
+    for label in results.labels:
+        if not any(len(results.series(label, c, metric, task)) for c in results.conditions):
+            continue
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        for condition in results.conditions:
+            color = ("0.35" if not condition.uses_heuristic
+                     else cmap(0.9 * corrupted.index(condition) / max(1, len(corrupted) - 1)))
+            _band(ax, results, label, condition, metric, task, color, condition.label)
+        ax.set_xlabel(f"training {results.budget_unit(label)}")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{_figure_title(results, task)}: {label} across conditions", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out_dir / f"{prefix}by_algorithm_{metric.split('/')[-1]}_{slug(label)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths[label] = path
+    return paths
 
 
 def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str = "eval/success_rate",
@@ -83,7 +130,7 @@ def learning_curves(results: StudyResults, out_dir: Path, task: str, metric: str
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle(f"{results.study.name}, {task}: mean and 1st-9th deciles across seeds")
+    fig.suptitle(f"{_figure_title(results, task)}: mean and 1st-9th deciles across seeds")
     fig.tight_layout()
     path = out_dir / f"{prefix}curves_{name}.png"
     fig.savefig(path, dpi=110)

@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from heurl.study.config import StudyConfig, parse_study
-from heurl.study.strict_yaml import read_yaml
+from heurl.study.config import StudyConfig
 from heurl.study.plan import Condition, RunSpec, conditions, plan_runs
-from heurl.study.run import FOLDER_FILE, STUDY_FILE
 from heurl.study.store import ResultStore, RunResult
+from heurl.study.stored_study import stored_study
 
 
 @dataclass
@@ -25,8 +24,7 @@ class StudyResults:
     @classmethod
     def load(cls, directory: str | Path) -> StudyResults:
         directory = Path(directory)
-        folder = directory / FOLDER_FILE
-        study = parse_study(read_yaml(directory / STUDY_FILE), folder.read_text() if folder.exists() else None)
+        study = stored_study(directory)
         planned = plan_runs(study)
         store = ResultStore(directory)
         everything = store.load()

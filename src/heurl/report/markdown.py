@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from heurl.analysis.figures import learning_curves, visit_heatmaps
+from heurl.analysis.figures import algorithm_curves, learning_curves, route_cells, visit_heatmaps
+from heurl.analysis.relapses import relapsed_runs
 from heurl.analysis.results import StudyResults
 from heurl.analysis.suite import (METRIC as SUITE_METRIC, alpha_figure, final_scores, mean_score, reference_labels,
                                   suite_figures, suite_statistics, suite_tasks)
@@ -17,20 +18,31 @@ from heurl.analysis.tolerance import (ThresholdOrder, Thresholds, ToleranceRow, 
                                       csv_columns, csv_rows, threshold_orders, threshold_text,
                                       tolerance_table)
 from heurl.analysis.trajectories import trajectory_figures
-from heurl.envs.frozen_lake import FrozenLake
+from heurl.heuristics.route import recommends_route
 from heurl.report.policies import policy_section
+from heurl.study.config import heuristic_for
 from heurl.study.store import ResultStore
 
 # Table 1 of "Navigating Errors" as printed: (unstable above, untenable from about).
 PAPER_TABLE_1 = {"qlearning": (0.35, 0.4), "dqn": (0.1, 0.3), "sac": (0.2, 0.3), "ppo": (0.3, 0.4)}
+# The experiment behind each of its rows: (environment, map, heuristic).
+PAPER_SETUPS = {"qlearning": ("FrozenLake", "FL-A", "path_potential"), "dqn": ("FrozenLake", "FL-A", "path_potential"),
+                "sac": ("PointMaze", "PM-A", "region"), "ppo": ("PointMaze", "PM-A", "region")}
+DEFAULT_MAPS = {"FrozenLake": ("desc", "FL-A"), "PointMaze": ("maze_map", "PM-A")}  # without a map option
 
 
-def paper_row(algorithm: str, config) -> tuple[float, float] | None:
-    """Table 1's values for an entry the paper ran: its algorithm, with the heuristic drawn at collection
-    (the paper's; DQN-replay and SAC-replay, which redraw it at every replay, are this project's)."""
-    if getattr(config, "heuristic_at", "collect") != "collect":
+def paper_row(algorithm: str, config, task) -> tuple[float, float] | None:
+    """Table 1's values for an entry the paper ran: its algorithm on its task (environment, map and
+    heuristic), with the heuristic drawn at collection (the paper's; DQN-replay and SAC-replay, which
+    redraw it at every replay, are this project's). None for every other entry and task."""
+    if getattr(config, "heuristic_at", "collect") != "collect" or algorithm not in PAPER_SETUPS:
         return None
-    return PAPER_TABLE_1.get(algorithm)
+    custom, default = DEFAULT_MAPS.get(task.env.name, (None, None))
+    options = task.env.options
+    task_map = options.get("map") or (default if options.get(custom) is None else None)
+    if (task.env.name, task_map, getattr(task.heuristic, "name", None)) != PAPER_SETUPS[algorithm]:
+        return None
+    return PAPER_TABLE_1[algorithm]
 
 
 def _csv(rows: list[dict], columns) -> str:
@@ -57,8 +69,9 @@ def table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def route_rows(results: StudyResults, task: str, prefix: str = "eval") -> list[list]:
-    """At the final evaluation (or a test protocol): success, route shares and episode length."""
+def route_rows(results: StudyResults, task: str, prefix: str = "eval", with_route: bool = True) -> list[list]:
+    """At the final evaluation (or a test protocol): success, route shares (where the heuristic has a
+    route) and episode length."""
     rows = []
     for label in results.labels:
         for condition in results.conditions:
@@ -69,17 +82,38 @@ def route_rows(results: StudyResults, task: str, prefix: str = "eval") -> list[l
             last = lambda name: results.series(label, condition, f"{prefix}/{name}", task).reshape(  # noqa: E731
                 len(success), -1)[:, -1]
             length, solved = last("length"), success == 1.0
-            rows.append([label, condition.label, len(success), float(success.mean()),
-                         float(last("route_heuristic").mean()), float(last("route_other").mean()),
+            routes = [float(last("route_heuristic").mean()), float(last("route_other").mean())] if with_route else []
+            rows.append([label, condition.label, len(success), float(success.mean()), *routes,
                          float(np.median(length[solved])) if solved.any() else None])
     return rows
 
 
-ROUTE_HEADER = ["algorithm", "condition", "runs", "success", "heuristic route", "other route",
-                "median length (solved seeds)"]
+def route_header(with_route: bool) -> list[str]:
+    return ["algorithm", "condition", "runs", "success", *(["heuristic route", "other route"] if with_route else []),
+            "median length (solved seeds)"]
+
+
+def _route_tables(results: StudyResults, task: str, with_route: bool) -> list[str]:
+    header = route_header(with_route)
+    final = route_rows(results, task, with_route=with_route)
+    parts = ["Evaluation episodes use the greedy (or mean) action"
+             + ("; an episode follows the heuristic route if it succeeds and keeps to the states the heuristic "
+                "recommends." if with_route else "."), "", table(header, final)]
+    shown = [final]
+    for prefix, title in (("test_stochastic", "Test episodes, stochastic policy"),
+                          ("test_mean", "Test episodes, mean action")):
+        test_rows = route_rows(results, task, prefix, with_route)
+        if test_rows:
+            parts += ["", f"{title} (best checkpoint):", "", table(header, test_rows)]
+            shown.append(test_rows)
+    if any(row[-1] is None for rows in shown for row in rows):
+        parts += ["", "A median length of `-`: no seed of that row succeeded in every episode of that "
+                  "evaluation, so there is no solved seed to measure."]
+    return parts
 
 
 def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], paper: dict, spec) -> list[str]:
+    """``paper``: Table 1's values by label, only for the labels the paper ran on this task."""
     parts = ["One row per algorithm and condition. `success_prob` is the share of seeds whose final score "
              f"(mean evaluation success over the last {spec.final_fraction:.0%} of checkpoints) is at least "
              f"{spec.run_success}, with a {spec.confidence:.0%} percentile-bootstrap interval over seeds. "
@@ -94,17 +128,18 @@ def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], pap
     parts += ["", "Where each algorithm first becomes unstable and untenable. A threshold read off a few seeds is "
               f"itself random: in brackets the range of the thresholds over {reps} resamples of the seeds of "
               f"every cell, covering {spec.confidence:.0%} of them, and how many resamples agree with the "
-              "point value (\"none\": no tested e was labelled). The paper's Table 1 stands beside the "
-              "algorithms it ran.", ""]
+              "point value (\"none\": no tested e was labelled)."
+              + (" The paper's Table 1 stands beside the algorithms it ran on this task." if paper else ""), ""]
     summary = []
     for t in measured:
         values = paper.get(t.algorithm)
+        columns = [f"> {values[0]}" if values else "(not in the paper)", f"< {values[1]}" if values else "-"]
         summary.append([t.algorithm,
                         threshold_text(t.first_unstable, t.unstable_range, t.unstable_share, spec.confidence),
                         threshold_text(t.first_untenable, t.untenable_range, t.untenable_share, spec.confidence),
-                        f"> {values[0]}" if values else "(not in the paper)", f"< {values[1]}" if values else "-"])
-    parts.append(table(["algorithm", "first unstable e", "first untenable e", "paper: unstable",
-                        "paper: untenable"], summary))
+                        *(columns if paper else [])])
+    parts.append(table(["algorithm", "first unstable e", "first untenable e",
+                        *(["paper: unstable", "paper: untenable"] if paper else [])], summary))
     orders = threshold_orders(measured)
     if orders:
         parts += ["", "How sure the order of two algorithms' thresholds is: over the same resamples, the "
@@ -120,52 +155,99 @@ def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], pap
     return parts
 
 
-def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], measured: list[Thresholds],
-                  directory: Path) -> list[str]:
-    study, figures = results.study, directory / "figures"
-    spec = results.task(task)
-    paper = {r.label: paper_row(r.algorithm, r.config) for r in results.planned}
-    level = "##" if len(results.tasks) == 1 else "###"
-    parts = []
-    if len(results.tasks) > 1:
-        parts += [f"## Task {task}", ""]
-    parts += [f"Environment: {spec.env.name} {spec.env.options}; heuristic: {spec.heuristic}.", ""]
-    if not any(r.task == task and r.run_id in results.stored for r in results.planned):
-        return parts + ["No runs of this task are stored yet.", ""]
-    parts += [f"{level} Tolerance to misleading heuristics", ""]
-    parts += _tolerance_section([r for r in rows if r.task == task], [t for t in measured if t.task == task],
-                                paper, study.analysis)
-    parts += ["", f"{level} Routes at the final evaluation", "",
-              "Evaluation episodes use the greedy (or mean) action; an episode follows the heuristic route if it "
-              "succeeds and keeps to the cells the heuristic recommends.", ""]
-    parts.append(table(ROUTE_HEADER, route_rows(results, task)))
-    for prefix, title in (("test_stochastic", "Test episodes, stochastic policy"),
-                          ("test_mean", "Test episodes, mean action")):
-        test_rows = route_rows(results, task, prefix)
-        if test_rows:
-            parts += ["", f"{title} (best checkpoint):", "", table(ROUTE_HEADER, test_rows)]
+def _relapse_section(results: StudyResults, task: str, level: str) -> list[str]:
+    spec = results.study.analysis
+    relapses = relapsed_runs(results, task)
+    definition = (f"A run relapsed if its evaluation success reached {spec.learned_at:g} (`analysis.learned_at`) "
+                  f"at some checkpoint and its final score (the last {spec.final_fraction:.0%} of checkpoints, "
+                  f"`analysis.final_fraction`) is below {spec.relapse_below:g} (`analysis.relapse_below`)")
+    if not relapses:
+        return ["", f"{level} Relapses", "", f"No run relapsed. {definition}."]
+    rows = [[r.label, r.condition, r.seed, f"`{r.run_id}`", f"{r.peak:.2f} at {r.peak_x}", r.final]
+            for r in relapses]
+    return ["", f"{level} Relapses", "",
+            f"{definition}: these runs learned and fell back, whatever the verdict on their cell above.", "",
+            table(["algorithm", "condition", "seed", "run", "best success (at)", "final score"], rows)]
 
-    parts += ["", f"{level} Learning curves", ""]
+
+def _learning_curves(results: StudyResults, task: str, directory: Path, level: str) -> list[str]:
+    figures = directory / "figures"
+    parts = ["", f"{level} Learning curves", ""]
     curves = learning_curves(results, figures, task)
     parts.append(f"![learning curves]({curves[0].relative_to(directory)})")
     shaped = learning_curves(results, figures, task, "eval/shaped_return", "error-free shaped return")
     parts += ["", f"![error-free shaped return]({shaped[0].relative_to(directory)})", ""]
     parts.append("Per condition: " + ", ".join(
         f"[{c.label}]({p.relative_to(directory)})" for c, p in zip(results.conditions, curves[1:])))
+    if len(results.conditions) > 1:
+        by_algorithm = algorithm_curves(results, figures, task)
+        parts += ["", "Per algorithm, every condition on one figure: how far it tolerates the heuristic's errors.",
+                  ""]
+        parts += [f"![{label} across conditions]({path.relative_to(directory)})"
+                  for label, path in by_algorithm.items()]
+    return parts
 
+
+def _pictures(results: StudyResults, task: str, directory: Path, level: str) -> list[str]:
+    """Visit heatmaps where the environment has a grid map, trajectories where it has a maze."""
+    spec, figures = results.task(task), directory / "figures"
     env = dataclasses.replace(spec.env, observed=False).build()  # the task itself, for its map
-    route = spec.heuristic.route(env, spec.env.options) if hasattr(spec.heuristic, "route") else None
-    if isinstance(env, FrozenLake):
-        parts += ["", f"{level} Visited cells", ""]
-        for metric, title in (("train/visits", "cells entered during training"),
-                              ("eval/visits", "cells entered in greedy evaluations")):
-            for path in visit_heatmaps(results, figures, task, env.desc, route, metric, title):
-                parts.append(f"![{title}]({path.relative_to(directory)})")
-    if hasattr(env, "maze_map"):
+    route = route_cells(spec, env)
+    parts = []
+    if getattr(env, "desc", None) is not None:
+        images = [path for metric, title in (("train/visits", "cells entered during training"),
+                                             ("eval/visits", "cells entered in greedy evaluations"))
+                  for path in visit_heatmaps(results, figures, task, env.desc, route, metric, title)]
+        if images:
+            parts += ["", f"{level} Visited cells", "", *[f"![visited cells]({p.relative_to(directory)})"
+                                                          for p in images]]
+    if getattr(env, "maze_map", None) is not None:
         images = trajectory_figures(results, figures, task, env.maze_map, route or ())
         if images:
             parts += ["", f"{level} Trajectories", ""]
             parts += [f"![trajectories]({p.relative_to(directory)})" for p in images]
+    return parts
+
+
+def heuristic_text(heuristic) -> str:
+    """The heuristic's name and the options the study set, long ones summarised."""
+    shown = []
+    for f in dataclasses.fields(heuristic):
+        value = getattr(heuristic, f.name)
+        if f.name == "name" or value == f.default or (f.default_factory is not dataclasses.MISSING
+                                                       and value == f.default_factory()):
+            continue
+        text = repr(value)
+        shown.append(f"{f.name} {text if len(text) <= 60 else f'({len(value)} entries)'}")
+    return f"`{heuristic.name}`" + (f" ({', '.join(shown)})" if shown else "")
+
+
+def _task_section(results: StudyResults, task: str, rows: list[ToleranceRow], measured: list[Thresholds],
+                  directory: Path) -> list[str]:
+    study = results.study
+    spec = results.task(task)
+    paper = {r.label: row for r in results.planned if r.task == task
+             if (row := paper_row(r.algorithm, r.config, spec)) is not None}
+    level = "##" if len(results.tasks) == 1 else "###"
+    parts = []
+    if len(results.tasks) > 1:
+        parts += [f"## Task {task}", ""]
+    options = ", ".join(f"{k} {v}" for k, v in spec.env.options.items())
+    parts += [f"Environment: `{spec.env.name}`" + (f" ({options})" if options else "")
+              + f"; heuristic: {heuristic_text(spec.heuristic)}.", ""]
+    if not any(r.task == task and r.run_id in results.stored for r in results.planned):
+        return parts + ["No runs of this task are stored yet.", ""]
+    parts += [f"{level} Tolerance to misleading heuristics", ""]
+    parts += _tolerance_section([r for r in rows if r.task == task], [t for t in measured if t.task == task],
+                                paper, study.analysis)
+    parts += _relapse_section(results, task, level)
+    env = spec.env.build()
+    with_route = recommends_route(heuristic_for(spec.heuristic, env, spec.env), env)
+    parts += ["", f"{level} {'Routes' if with_route else 'Outcomes'} at the final evaluation", ""]
+    parts += _route_tables(results, task, with_route)
+    parts += _learning_curves(results, task, directory, level)
+    # A report section of another module goes here, with one call returning its lines.
+    parts += _pictures(results, task, directory, level)
     return parts + policy_section(results, task, directory, level)
 
 
@@ -236,7 +318,7 @@ def write_report(directory: str | Path) -> Path:
                                                   ThresholdOrder.__dataclass_fields__))
 
     study = results.study
-    parts = [f"# {study.name}", "", study.description.strip(), ""]
+    parts = [f"# {study.name}", ""] + ([study.description.strip(), ""] if study.description.strip() else [])
     parts += [f"Runs stored: {len(results.stored)} of {len(results.planned)}"
               + (f" ({len(results.missing)} missing: rerun `heurl study run` to finish)" if results.missing else "")
               + ".", ""]

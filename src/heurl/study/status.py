@@ -8,13 +8,10 @@ import math
 from pathlib import Path
 
 import pyarrow.parquet as pq
-import yaml
 
-from heurl.errors import ConfigError
-from heurl.study.config import parse_study
 from heurl.study.plan import plan_chunks, plan_runs
-from heurl.study.run import STUDY_FILE
 from heurl.study.store import CHUNK_NAME, ResultStore
+from heurl.study.stored_study import stored_study
 
 
 @dataclasses.dataclass
@@ -58,12 +55,7 @@ class StudyStatus:
 
 
 def study_status(directory: str | Path) -> StudyStatus:
-    directory = Path(directory)
-    path = directory / STUDY_FILE
-    if not path.is_file():
-        raise ConfigError("DIR", f"{directory} holds no {STUDY_FILE}",
-                          "give a folder that `heurl study run` wrote")
-    study = parse_study(yaml.safe_load(path.read_text()))
+    study = stored_study(directory)
     planned = plan_runs(study)
     store = ResultStore(directory)
     stored = store.load()
