@@ -218,7 +218,9 @@ def heuristic_text(heuristic) -> str:
                                                        and value == f.default_factory()):
             continue
         text = repr(value)
-        shown.append(f"{f.name} {text if len(text) <= 60 else f'({len(value)} entries)'}")
+        if len(text) > 60:  # a table of values, a file's hash
+            text = f"({len(value)} entries)" if isinstance(value, (tuple, list, dict)) else text[:20] + "..."
+        shown.append(f"{f.name} {text}")
     return f"`{heuristic.name}`" + (f" ({', '.join(shown)})" if shown else "")
 
 

@@ -147,9 +147,10 @@ def load_study(path: str | Path) -> StudyConfig:
     return parse_study(read_yaml(path), str(Path(path).parent.resolve()))
 
 
-def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
+def parse_study(data: Any, folder: str | None = None, check_user_code: bool = True) -> StudyConfig:
     """``folder``: where import paths and heuristic files of the study are found (None: the working
-    directory)."""
+    directory). ``check_user_code``: evaluate a user's heuristic on sampled transitions (a study read
+    back from its result folder was checked when it was trained, and skips it)."""
     if not isinstance(data, dict):
         raise ConfigError("study", "expected a mapping at the top of the study file")
     check_keys(data, TOP_LEVEL, "")
@@ -184,7 +185,7 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
         check_environment(built_env, task.env.where)
         heuristic_where = f"{where}.heuristic" if where else "heuristic"
         heuristic = heuristic_for(task.heuristic, built_env, task.env, heuristic_where)
-        if getattr(task.heuristic, "user_code", False):
+        if check_user_code and getattr(task.heuristic, "user_code", False):
             user_file = str(task.heuristic.path(folder)) if hasattr(task.heuristic, "path") else None
             check_heuristic(heuristic, built_env, heuristic_where, user_file)
         episode_limit = getattr(built_env, "max_episode_steps", None)

@@ -15,7 +15,9 @@ def stored_study(directory: str | Path) -> StudyConfig:
     """``DIR/study.yaml``, its import paths and heuristic files found where ``heurl study run`` found
     them: beside the study file it was started from (``DIR/study_folder.txt``), whatever the working
     directory now is. A study trained from a mapping (no such file) looks in the working directory, as
-    it did then."""
+    it did then. A user's heuristic was checked on sampled transitions when the study was trained, and
+    is not checked again."""
     folder = result_folder(str(directory), STUDY_FILE)
     where = folder / FOLDER_FILE
-    return parse_study(read_yaml(folder / STUDY_FILE), where.read_text() if where.exists() else None)
+    return parse_study(read_yaml(folder / STUDY_FILE), where.read_text() if where.exists() else None,
+                       check_user_code=False)
