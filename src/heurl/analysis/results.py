@@ -7,13 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from heurl.study.config import StudyConfig, parse_study
-from heurl.study.strict_yaml import read_yaml
+from heurl.study.config import StudyConfig
 from heurl.study.plan import Condition, RunSpec, conditions, plan_runs
-from heurl.study.run import STUDY_FILE
-from heurl.study.safe_paths import plain_file
 from heurl.study.store import ResultStore, RunResult
-from heurl.study.study_code import code_folder
+from heurl.study.stored_study import stored_study
 
 
 @dataclass
@@ -30,10 +27,9 @@ class StudyResults:
         folder its own ``heurl study run`` recorded), checked against the runs' digests
         (``heurl.study.study_code``)."""
         directory = Path(directory)
-        source = read_yaml(plain_file(directory / STUDY_FILE, "DIR"))
         store = ResultStore(directory)
         everything = store.load()
-        study = parse_study(source, code_folder(directory, source, everything.values(), code))
+        study = stored_study(directory, everything.values(), code)
         planned = plan_runs(study)
         stored = {r.run_id: everything[r.run_id] for r in planned if r.run_id in everything}
         return cls(study, planned, stored, len(everything) - len(stored), store.set_aside_files())

@@ -9,15 +9,10 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-from heurl.errors import ConfigError
-from heurl.study.config import parse_study
 from heurl.study.plan import plan_chunks, plan_runs
 from heurl.study.policies import runs_without_policy
-from heurl.study.run import STUDY_FILE
-from heurl.study.safe_paths import plain_file
 from heurl.study.store import CHUNK_NAME, ResultStore
-from heurl.study.strict_yaml import read_yaml
-from heurl.study.study_code import code_folder
+from heurl.study.stored_study import stored_study
 
 
 @dataclasses.dataclass
@@ -68,14 +63,9 @@ class StudyStatus:
 def study_status(directory: str | Path, code: str | None = None) -> StudyStatus:
     """``code``: the folder of the study's own Python files (``heurl.study.study_code``)."""
     directory = Path(directory)
-    path = plain_file(directory / STUDY_FILE, "DIR")
-    if not path.is_file():
-        raise ConfigError("DIR", f"{directory} holds no {STUDY_FILE}",
-                          "give a folder that `heurl study run` wrote")
-    source = read_yaml(path)
     store = ResultStore(directory)
     stored = store.stored_records()
-    study = parse_study(source, code_folder(directory, source, stored.values(), code))
+    study = stored_study(directory, stored.values(), code)
     planned = plan_runs(study)
     without_policy = runs_without_policy(directory, stored.values())
     quarantined = store.set_aside_files()
