@@ -18,7 +18,7 @@ try:
 except metadata.PackageNotFoundError:  # a source tree on PYTHONPATH, not installed
     __version__ = "0+unknown"
 
-API = ("load_study", "run_study", "Results", "TrainResult", "train")
+API = ("load_study", "run_study", "Results", "TrainResult", "train", "assess")
 __all__ = [*API, "__version__"]
 
 

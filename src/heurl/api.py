@@ -44,6 +44,16 @@ def load_study(study: str | Path | Mapping) -> study_config.StudyConfig:
     return study_config.load_study(study)
 
 
+def assess(study: study_config.StudyConfig | str | Path | Mapping, out: str | Path | None = None):
+    """Each heuristic's disagreement with the study's reference, and with ``out`` (a stored study of the
+    same task) its predicted and measured success per algorithm: a pandas DataFrame (docs/assess.md)."""
+    from heurl.assess.assess import assess as assessment
+
+    if not isinstance(study, study_config.StudyConfig):
+        study = load_study(study)
+    return assessment(study, out)
+
+
 def run_study(study: study_config.StudyConfig | str | Path | Mapping, out: str | Path,
               workers: int | None = None, progress: bool = False,
               only: list[str] | None = None) -> RunSummary:

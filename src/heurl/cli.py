@@ -69,6 +69,14 @@ def main(argv: list[str] | None = None) -> int:
     init.add_argument("--from", dest="source", required=True, help="built-in study, e.g. frozenlake")
     init.add_argument("--dir", default=".", help="folder to write NAME.yaml in")
 
+    heuristic = commands.add_parser("heuristic", help="measure heuristics against a reference").add_subparsers(
+        dest="action", required=True)
+    assess = heuristic.add_parser("assess", help="each heuristic's disagreement with the reference and, with "
+                                  "--out, its predicted success per algorithm (trains nothing)")
+    assess.add_argument("study", help="study YAML file (its assess: section says what to assess)")
+    assess.add_argument("--out", help="result folder of a stored tolerance study of the same task")
+    assess.add_argument("--csv", help="also write the table to this CSV file")
+
     policy = commands.add_parser("policy", help="evaluate and render the policies a study stored")
     policy = policy.add_subparsers(dest="action", required=True)
     for name, text in (("evaluate", "play a stored policy's evaluation episodes again"),
@@ -91,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
             from heurl.tune.cli import tune_command
 
             tune_command(args)
+        elif args.command == "heuristic":
+            _assess_command(args)
         elif args.action == "run":
             from heurl.study.devices import leave_gpu_memory_to_workers
 
@@ -169,6 +179,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"heurl: error: {error}", file=sys.stderr)
         return 1
     return 0
+
+
+def _assess_command(args) -> None:
+    """``heurl heuristic assess``: the table printed, and written to ``--csv`` once it is complete."""
+    from heurl.assess.assess import assess
+    from heurl.study.atomic import atomic_write_text
+    from heurl.study.config import load_study
+
+    table = assess(load_study(args.study), args.out)
+    with __import__("pandas").option_context("display.width", 200, "display.max_columns", None):
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    if args.csv:
+        atomic_write_text(args.csv, table.to_csv(index=False))
+        print(f"written to {args.csv}")
 
 
 def _heurl_warnings_in_one_line(default):

@@ -121,6 +121,33 @@ class TaskSpec:
 
 
 @dataclass(frozen=True)
+class ReferenceSpec:
+    """What "right" is for ``heurl heuristic assess`` (heurl.assess, docs/assess.md)."""
+
+    name: Literal["optimal", "learned"] = "optimal"  # optimal: V* of the task's model; learned: stored runs
+    gamma: float = param(0.99, within=(0.0, 1.0))  # below 1: value iteration converges
+    label: str | None = None  # learned: the algorithm label whose no-heuristic runs give V (written ``from``)
+    states: int = param(512, within=(2, None))  # learned: states drawn from the reference policy's episodes
+    outcomes: int = param(4, within=(1, None))  # learned: experiences of each action from each drawn state
+    box_actions: int = param(8, within=(2, None))  # learned, Box actions: uniform draws per drawn state
+
+
+@dataclass(frozen=True)
+class AssessedHeuristic:
+    label: str
+    heuristic: Any  # any heuristic heurl accepts, parsed as the study's own
+
+
+@dataclass(frozen=True)
+class AssessSpec:
+    """``assess:``: the reference, and heuristics to place on the tolerance curves and train as extra
+    conditions of every algorithm (no corruption, the study's seeds)."""
+
+    reference: ReferenceSpec = ReferenceSpec()
+    heuristics: tuple[AssessedHeuristic, ...] = ()
+
+
+@dataclass(frozen=True)
 class StudyConfig:
     name: str
     tasks: tuple[TaskSpec, ...]
@@ -133,13 +160,14 @@ class StudyConfig:
     description: str = ""
     source: dict = field(default_factory=dict, compare=False)  # the file as written, for the record
     folder: str | None = field(default=None, compare=False)  # the study file's, where its own code is
+    assess: AssessSpec | None = None  # the ``assess:`` section; None: the file has none
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.source, sort_keys=True).encode()).hexdigest()[:16]
 
 
 TOP_LEVEL = {"name", "description", "env", "heuristic", "tasks", "corruption", "algorithms", "seeds",
-             "evaluation", "analysis", "execution"}
+             "evaluation", "analysis", "execution", "assess"}
 TASK_KEYS = {"name", "env", "heuristic", "hyperparameters"}
 
 
@@ -209,8 +237,9 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
             if key not in known:
                 raise ConfigError(f"{where}.hyperparameters.{key}", "no algorithm of the study has it",
                                   suggest(key, known))
+    assess = parse_assess(data["assess"], tasks, algorithms, corruption, folder) if "assess" in data else None
     n_conditions = (len(corruption.error_rates) * len(corruption.noise_rates) * len(corruption.noise_scales)
-                    + corruption.no_heuristic_baseline)
+                    + corruption.no_heuristic_baseline + (len(assess.heuristics) if assess else 0))
     limits.check_plan_size(limits.planned_runs(len(tasks), [limits.sweep_points(e.sweep) for e in algorithms],
                                                n_conditions, len(seeds)))
     return StudyConfig(
@@ -225,7 +254,82 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
         execution=parse_dataclass(ExecutionSpec, data.get("execution"), "execution"),
         source=data,
         folder=folder,
+        assess=assess,
     )
+
+
+ASSESS_KEYS = {"reference", "heuristics"}
+REFERENCE_KEYS = {"name", "gamma", "from", "states", "outcomes", "box_actions"}
+STUDY_LABEL = "study"  # the study's own heuristic in the assessment's rows
+
+
+def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmEntry, ...],
+                 corruption: CorruptionSpec, folder: str | None = None) -> AssessSpec:
+    """The ``assess:`` section, checked against the study: labels clash with nothing, every heuristic
+    builds on every task, and the reference is one the task can give."""
+    from heurl.study.plan import Condition, conditions_of
+
+    if not isinstance(data, dict):
+        raise ConfigError("assess", f"expected a mapping with reference and heuristics, got {shown(data)}",
+                          "e.g. assess: {reference: {name: optimal}, heuristics: [...]}")
+    check_keys(data, ASSESS_KEYS, "assess")
+    reference = data.get("reference") or {}
+    if not isinstance(reference, dict):
+        raise ConfigError("assess.reference", f"expected a mapping, got {shown(reference)}",
+                          "e.g. {name: optimal, gamma: 0.99}")
+    check_keys(reference, REFERENCE_KEYS, "assess.reference")
+    renamed = {("label" if k == "from" else k): v for k, v in reference.items()}
+    reference = parse_dataclass(ReferenceSpec, renamed, "assess.reference")
+    if reference.gamma >= 1.0:
+        raise ConfigError("assess.reference.gamma", f"{reference.gamma} is not below 1",
+                          "use a discount below 1, e.g. 0.99")
+    labels = [entry.label for entry in algorithms]
+    if reference.name == "learned":
+        if reference.label is None:
+            raise ConfigError("assess.reference.from", "is required for a learned reference",
+                              f"name the algorithm label whose runs without heuristic give V: {', '.join(labels)}")
+        if reference.label not in labels:
+            raise ConfigError("assess.reference.from", f"{reference.label!r} is no algorithm label of the study",
+                              suggest(reference.label, labels))
+        if not corruption.no_heuristic_baseline:
+            raise ConfigError("assess.reference.from", "the study trains no runs without heuristic",
+                              "set corruption.no_heuristic_baseline: true")
+    items = data.get("heuristics") or []
+    if not isinstance(items, list):
+        raise ConfigError("assess.heuristics", f"expected a list, got {shown(items)}",
+                          "e.g. - {label: mine, heuristic: {name: python, file: mine.py, function: potential}}")
+    taken = {label: "an algorithm label" for label in labels}
+    taken.update({c.label: "a condition label" for c in conditions_of(corruption)})
+    taken[Condition(True).label] = "a condition label"
+    taken[STUDY_LABEL] = "the label of the study's own heuristic"
+    assessed = []
+    for i, item in enumerate(items):
+        where = f"assess.heuristics[{i}]"
+        if not isinstance(item, dict):
+            raise ConfigError(where, f"expected a mapping with label and heuristic, got {shown(item)}")
+        check_keys(item, {"label", "heuristic"}, where)
+        for key in ("label", "heuristic"):
+            if key not in item:
+                raise ConfigError(f"{where}.{key}", "is required", "give each heuristic a label and a heuristic")
+        label = _parse_name(item["label"], f"{where}.label")
+        if label in taken:
+            raise ConfigError(f"{where}.label", f"{label!r} is {taken[label]}", "give the heuristic its own label")
+        taken[label] = "the label of an earlier assessed heuristic"
+        heuristic = _parse_heuristic(item["heuristic"], f"{where}.heuristic", folder)
+        for task in tasks:
+            env_spec = dataclasses.replace(task.env, observed=getattr(heuristic, "needs_observations", False))
+            env = env_spec.build()
+            built = heuristic_for(heuristic, env, env_spec, f"{where}.heuristic")
+            if getattr(heuristic, "user_code", False):
+                user_file = str(heuristic.path(folder)) if hasattr(heuristic, "path") else None
+                check_heuristic(built, env, f"{where}.heuristic", user_file)
+        assessed.append(AssessedHeuristic(label, heuristic))
+    if reference.name == "optimal":
+        from heurl.assess.transitions import transition_model
+
+        for task in tasks:
+            transition_model(task.env.build(), task.name)
+    return AssessSpec(reference, tuple(assessed))
 
 
 def _parse_tasks(data: dict, folder: str | None = None) -> tuple[TaskSpec, ...]:

@@ -17,22 +17,26 @@ from typing import Any
 
 from heurl.heuristics.params import HeuristicParams
 from heurl.hyperparameters import static_part
-from heurl.study.config import AlgorithmEntry, EnvSpec, StudyConfig, TaskSpec, configs_of
+from heurl.study.config import AlgorithmEntry, CorruptionSpec, EnvSpec, StudyConfig, TaskSpec, configs_of
 
 DEFAULT_MAX_CHUNK_RUNS = 64
 
 
 @dataclass(frozen=True)
 class Condition:
-    """How a run uses its heuristic: not at all, or corrupted at these rates."""
+    """How a run uses its heuristic: not at all, corrupted at these rates, or an assessed heuristic of the
+    study's ``assess:`` section (uncorrupted) in place of the study's own."""
 
     uses_heuristic: bool
     error_rate: float = 0.0
     noise_rate: float = 0.0
     noise_scale: float = 0.0
+    assessed: str = ""  # the assessed heuristic's label; "": the study's own heuristic
 
     @property
     def label(self) -> str:
+        if self.assessed:
+            return self.assessed
         if not self.uses_heuristic:
             return "no heuristic"
         text = f"e={self.error_rate:g}"
@@ -73,7 +77,11 @@ class Chunk:
 
 
 def conditions(study: StudyConfig) -> list[Condition]:
-    c = study.corruption
+    """The conditions of the study's own heuristic (and the no-heuristic baseline)."""
+    return conditions_of(study.corruption)
+
+
+def conditions_of(c: CorruptionSpec) -> list[Condition]:
     out = [Condition(False)] if c.no_heuristic_baseline else []
     for e in c.error_rates:
         for rho in c.noise_rates:
@@ -90,12 +98,28 @@ def plan_runs(study: StudyConfig) -> list[RunSpec]:
                 label = entry.label
                 if entry.sweep:  # each point of a sweep is analysed as an algorithm of its own
                     label += " [" + ", ".join(f"{k}={getattr(config, k)}" for k in entry.sweep) + "]"
-                for condition in conditions(study):
-                    params = heuristic_params(task, config, condition)
+                for condition in conditions(study) + assessed_conditions(study):
+                    run_task = task_of_condition(task, study, condition)
+                    params = heuristic_params(run_task, config, condition)
                     for seed in study.seeds:
-                        runs.append(RunSpec(_run_id(task, entry, config, condition, seed), task.name, entry.name,
-                                            label, config, condition, params, seed))
+                        runs.append(RunSpec(_run_id(run_task, entry, config, condition, seed), task.name,
+                                            entry.name, label, config, condition, params, seed))
     return runs
+
+
+def assessed_conditions(study: StudyConfig) -> list[Condition]:
+    """One uncorrupted condition per heuristic of the study's ``assess:`` section."""
+    return [Condition(True, assessed=a.label) for a in (study.assess.heuristics if study.assess else ())]
+
+
+def task_of_condition(task: TaskSpec, study: StudyConfig, condition: Condition) -> TaskSpec:
+    """``task`` with the heuristic a run of ``condition`` trains with: an assessed one in place of the
+    task's own (its environment recording observations where that heuristic reads them)."""
+    if not condition.assessed:
+        return task
+    heuristic = next(a.heuristic for a in study.assess.heuristics if a.label == condition.assessed)
+    env = dataclasses.replace(task.env, observed=getattr(heuristic, "needs_observations", False))
+    return dataclasses.replace(task, env=env, heuristic=heuristic)
 
 
 def heuristic_params(task: TaskSpec, config, condition: Condition) -> HeuristicParams:
@@ -108,18 +132,20 @@ def heuristic_params(task: TaskSpec, config, condition: Condition) -> HeuristicP
 
 def plan_chunks(study: StudyConfig, runs: list[RunSpec]) -> list[Chunk]:
     groups: dict[tuple, list[RunSpec]] = {}
-    for run in runs:
-        groups.setdefault((run.task, run.algorithm, static_part(run.config)), []).append(run)
+    for run in runs:  # an assessed heuristic trains in chunks of its own: other chunks stay as they were
+        groups.setdefault((run.task, run.algorithm, static_part(run.config), run.condition.assessed),
+                          []).append(run)
     tasks = {task.name: task for task in study.tasks}
     max_runs = study.execution.chunk_runs or DEFAULT_MAX_CHUNK_RUNS
     chunks = []
-    for (task, algorithm, _), members in groups.items():
+    for (task, algorithm, *_), members in groups.items():
+        run_task = task_of_condition(tasks[task], study, members[0].condition)
         n_chunks = math.ceil(len(members) / max_runs)
         size = math.ceil(len(members) / n_chunks)
         for start in range(0, len(members), size):
             part = tuple(members[start:start + size])
             chunk_id = hashlib.sha256("".join(r.run_id for r in part).encode()).hexdigest()[:16]
-            chunks.append(Chunk(chunk_id, algorithm, tasks[task].env, tasks[task].heuristic, part, size,
+            chunks.append(Chunk(chunk_id, algorithm, run_task.env, run_task.heuristic, part, size,
                                 study.execution.vmap_runs))
     return chunks
 
@@ -128,8 +154,17 @@ def _run_id(task: TaskSpec, entry: AlgorithmEntry, config, condition: Condition,
     identity = dict(task=task.name, env=dict(name=task.env.name, options=task.env.options),
                     heuristic=dataclasses.asdict(task.heuristic),
                     algorithm=entry.name, label=entry.label, config=dataclasses.asdict(config),
-                    condition=dataclasses.asdict(condition), seed=seed)
+                    condition=_condition_identity(condition), seed=seed)
     return hashlib.sha256(json.dumps(_jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _condition_identity(condition: Condition) -> dict:
+    """The condition's fields, ``assessed`` only where set: the ids of runs of the study's own heuristic
+    stay what they were before assessed heuristics existed, so adding ``assess:`` retrains nothing."""
+    identity = dataclasses.asdict(condition)
+    if not condition.assessed:
+        del identity["assessed"]
+    return identity
 
 
 def _jsonable(value):

@@ -1,0 +1,136 @@
+"""``heurl.assess(study, out=None)``: every heuristic's measures, and where a stored study is given, its
+predicted (and, once trained, measured) success per algorithm. ``heurl heuristic assess`` prints it.
+
+One row per heuristic and task: the study's own heuristic (``label: study``) at each of its noise-free
+error rates (``error_rate``), then each heuristic of the study's ``assess.heuristics`` (uncorrupted).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from heurl.assess.measures import Measures, exact_measures
+from heurl.assess.placement import measured_success, predicted_success, tolerance_curves
+from heurl.assess.reference import optimal_reference
+from heurl.assess.terms import model_terms
+from heurl.assess.transitions import transition_model
+from heurl.errors import ConfigError
+from heurl.study.config import STUDY_LABEL, AssessSpec, StudyConfig, TaskSpec, heuristic_for, load_study
+from heurl.study.plan import Condition, assessed_conditions, conditions, heuristic_params, task_of_condition
+
+COLUMNS = ("label", "disagreement", "disagreement_low", "disagreement_high", "silent", "action_disagreement",
+           "rank_correlation", "error_rate")
+
+
+@dataclass(frozen=True)
+class Assessed:
+    """One heuristic under one condition, measured: a row of the table before placement."""
+
+    task: str
+    label: str
+    condition: Condition
+    measures: Measures
+    low: float  # the disagreement's interval (exact mode: the value itself)
+    high: float
+
+
+def heuristic_conditions(study: StudyConfig) -> list[Condition]:
+    """The study's own heuristic at each noise-free error rate, then each assessed heuristic."""
+    own = [c for c in conditions(study) if c.uses_heuristic and not c.noise_rate]
+    return own + assessed_conditions(study)
+
+
+def label_of(condition: Condition) -> str:
+    return condition.assessed or STUDY_LABEL
+
+
+def _exact(study: StudyConfig, task: TaskSpec, spec: AssessSpec) -> list[Assessed]:
+    config = study.algorithms[0].config  # the terms' gamma_shape where the heuristic leaves it to the learner
+    rows, model, reference = [], None, None
+    for condition in heuristic_conditions(study):
+        run_task = task_of_condition(task, study, condition)
+        env = run_task.env.build()
+        if model is None:
+            model = transition_model(env, task.name)
+            reference = optimal_reference(model, spec.reference.gamma)
+        heuristic = heuristic_for(run_task.heuristic, env, run_task.env, "heuristic")
+        params = heuristic_params(run_task, config, condition)
+        terms = model_terms(heuristic, env, model, params)
+        m = exact_measures(model, reference, terms, condition.error_rate)
+        rows.append(Assessed(task.name, label_of(condition), condition, m, m.disagreement, m.disagreement))
+    return rows
+
+
+def measured_rows(study: StudyConfig, out: str | Path | None = None) -> list[Assessed]:
+    """The measures of every heuristic of ``study`` on every task (no placement)."""
+    spec = study.assess or AssessSpec()
+    rows = []
+    for task in study.tasks:
+        if spec.reference.name == "optimal":
+            rows += _exact(study, task, spec)
+        else:
+            from heurl.assess.learned import learned_rows
+
+            rows += learned_rows(study, task, spec, out)
+    return rows
+
+
+def _placement(study: StudyConfig, rows: list[Assessed], out: str | Path) -> list[dict]:
+    """Per row, ``predicted_success_<label>`` (+ ``_low``, ``_high``) on the stored study's curves, the
+    algorithm predicted to tolerate it best, and the measured success where the stored study trained it."""
+    from heurl.analysis.results import StudyResults
+
+    results = StudyResults.load(out)
+    stored_rows = rows if results.study == study else measured_rows(results.study, out)
+    analysis = results.study.analysis
+    extra = []
+    for row in rows:
+        at = {r.condition.error_rate: r.measures.disagreement for r in stored_rows
+              if r.task == row.task and not r.condition.assessed}
+        columns, best = {}, []
+        for curve in tolerance_curves(results, row.task, at):
+            p = predicted_success(curve, row.measures.disagreement, analysis.bootstrap_reps, analysis.confidence)
+            columns.update({f"predicted_success_{curve.algorithm}": p.value,
+                            f"predicted_success_{curve.algorithm}_low": p.low,
+                            f"predicted_success_{curve.algorithm}_high": p.high})
+            best.append((p.value, curve.algorithm))
+        top = max((v for v, _ in best if np.isfinite(v)), default=None)
+        columns["predicted_best"] = "" if top is None else ", ".join(a for v, a in best if v == top)
+        for label in results.labels:
+            m = measured_success(results, row.task, label, row.condition, analysis.bootstrap_reps,
+                                 analysis.confidence)
+            if m is not None:
+                columns.update({f"measured_success_{label}": m.value, f"measured_success_{label}_low": m.low,
+                                f"measured_success_{label}_high": m.high})
+        extra.append(columns)
+    return extra
+
+
+def assess(study, out: str | Path | None = None):
+    """The assessment table of ``study`` (a StudyConfig or a study file's path) as a pandas DataFrame;
+    with ``out``, a stored study's result folder, the predicted and measured success columns too."""
+    import pandas as pd
+
+    if not isinstance(study, StudyConfig):
+        study = load_study(study)
+    if out is not None:
+        from heurl.arguments import result_folder
+        from heurl.study.run import STUDY_FILE
+
+        out = result_folder(str(out), STUDY_FILE)
+    rows = measured_rows(study, out)
+    placed = _placement(study, rows, out) if out is not None else [{} for _ in rows]
+    several = len(study.tasks) > 1
+    table = []
+    for row, extra in zip(rows, placed):
+        m = row.measures
+        table.append({"label": row.label, "disagreement": m.disagreement, "disagreement_low": row.low,
+                      "disagreement_high": row.high, "silent": m.silent,
+                      "action_disagreement": m.action_disagreement, "rank_correlation": m.rank_correlation,
+                      "error_rate": row.condition.error_rate, **({"task": row.task} if several else {}),
+                      **extra})
+    return pd.DataFrame(table)
