@@ -1,0 +1,184 @@
+"""heurl.assess: exact measures on hand-computed tasks, corruption against sampling, V* against
+Gymnasium, the CSV, bad input, and run ids that an ``assess:`` section leaves alone (docs/assess.md)."""
+
+import csv
+import subprocess
+import sys
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from heurl.assess.assess import assess
+from heurl.assess.reference import optimal_reference
+from heurl.assess.transitions import from_table, transition_model
+from heurl.heuristics.corruption import corrupt, corruption_draws
+from heurl.study.config import heuristic_for, parse_study
+from heurl.study.plan import conditions, heuristic_params, plan_runs
+
+GAMMA = 0.99
+CORRIDOR = {"name": "FrozenLake", "desc": ["SFFG"], "max_episode_steps": 20}  # cells 0 1 2 G
+LAKE = {"name": "FrozenLake", "desc": ["SFF", "FHF", "FFG"], "max_episode_steps": 20}
+
+
+def study_data(env, heuristic, error_rates=(0.0,), assess=None, episodes=20, baseline=False):
+    data = dict(name="t", env=env, heuristic=heuristic,
+                corruption={"error_rates": list(error_rates), "no_heuristic_baseline": baseline},
+                algorithms=[{"name": "qlearning", "label": "Q",
+                             "hyperparameters": {"episodes": episodes, "eval_every": episodes, "gamma": GAMMA,
+                                                 "eval_episodes": 2}}],
+                seeds=2)
+    if assess is not None:
+        data["assess"] = assess
+    return data
+
+
+def table(values):
+    return {"name": "potential_table", "values": list(map(float, values))}
+
+
+def row(frame, label="study", error_rate=0.0):
+    hits = frame[(frame.label == label) & np.isclose(frame.error_rate, error_rate)]
+    assert len(hits) == 1
+    return hits.iloc[0]
+
+
+def test_corridor_measures_are_the_hand_counted_ones():
+    # Corridor 0 1 2 G, actions left, down, right, up (down and up bump: stay). V(2) = 1, V(1) = g,
+    # V(0) = g^2. Counted pairs (Q differ): state 0: right against each of the 3 stays; states 1 and 2:
+    # every pair but (down, up): 3 + 5 + 5 = 13.
+    # "Wrong goal" Phi = [0, 2, 1, 0], F = 0.99 Phi(s') - Phi(s):
+    #   state 0: right 1.98 > stay 0: agrees 3 times;
+    #   state 1: right -1.01, left -2, stay -0.02: (right, stay) x2 against, the other 3 agree;
+    #   state 2: right -1, left 0.98, stay -0.01: all 5 against.
+    wrong_goal = parse_study(study_data(CORRIDOR, table([0, 2, 1, 0])))
+    r = row(assess(wrong_goal))
+    assert r.disagreement == pytest.approx(7 / 13, abs=1e-12)
+    assert r.silent == 0.0
+    # greedy: state 0 right (optimal), state 1 the two stays (tied, neither optimal), state 2 left
+    assert r.action_disagreement == pytest.approx(2 / 3, abs=1e-12)
+    # Phi over states 0, 1, 2 is [0, 2, 1], V is increasing: d = [0, 1, -1], rho = 1 - 6 * 2 / (3 * 8)
+    assert r.rank_correlation == pytest.approx(0.5, abs=1e-12)
+    assert r.disagreement_low == r.disagreement_high == r.disagreement
+
+    # A constant potential ties every pair: silent, never against; the greedy set is every action,
+    # and of each state's 4 only the one optimal (right) is not a miss: 3/4 on average.
+    flat = row(assess(parse_study(study_data(CORRIDOR, table([1, 1, 1, 1])))))
+    # 0.99 * 1 - 1 = -0.01 for every move, exactly equal in float32 too
+    assert (flat.disagreement, flat.silent) == (0.0, 1.0)
+    assert flat.action_disagreement == pytest.approx(3 / 4)
+    assert np.isnan(flat.rank_correlation)
+
+
+def test_lake_values_and_a_heuristic_that_ignores_the_hole():
+    # 3x3 lake, hole in the middle. V*(s) = g^(d - 1), d the moves to G avoiding the hole.
+    data = study_data(LAKE, table([0, 1, 2, 1, 2, 3, 2, 3, 4]))  # Manhattan progress, blind to the hole
+    config = parse_study(data)
+    env = config.tasks[0].env.build()
+    reference = optimal_reference(transition_model(env, "lake"), GAMMA)
+    moves = {0: 4, 1: 3, 2: 2, 3: 3, 5: 1, 6: 2, 7: 1}
+    for cell, d in moves.items():
+        assert reference.values[cell] == pytest.approx(GAMMA ** (d - 1), abs=1e-10)
+    r = row(assess(config))
+    # By hand: Phi = row + col, F = 0.99 Phi(s') - Phi(s), a bump stays put, the hole (Phi 2) ends the episode.
+    # state 0: Q down = right = g^3 > left = up (stay) = g^4; F .99, .99 vs 0: 4 pairs, all agree.
+    # state 1: Q right g^2 > up (stay) g^3 > left g^4 > down (hole) 0; F right .98, up -.01, left -1,
+    #   down .98: (right, down) tie, (up, down) and (left, down) against, 3 agree: 6 pairs.
+    # state 3: state 1 mirrored (its right is the hole): 6 pairs, 2 against, 1 tie.
+    # state 2: Q down g > right = up (stay) g^2 > left g^3; F .97, -.02, -.02, -1.01: 5 pairs, all agree.
+    # state 6: state 2 mirrored. state 5: Q down (G) 1 > right (stay) g > up g^2 > left (hole) 0;
+    #   F .96, -.03, -1.02, -1.02: (up, left) tie, 5 agree: 6 pairs. state 7: state 5 mirrored.
+    # Totals: 4 + 6 + 6 + 5 + 5 + 6 + 6 = 38 pairs, 4 against, 4 ties.
+    assert r.disagreement == pytest.approx(4 / 38, abs=1e-12)
+    assert r.silent == pytest.approx(4 / 38, abs=1e-12)
+    # greedy: state 1 {down, right} (tied .98): down (the hole) misses -> 1/2; state 3 likewise 1/2;
+    # states 0, 2, 5, 6, 7: greedy is optimal (0 -> right/down, both optimal). (1/2 + 1/2) / 7
+    assert r.action_disagreement == pytest.approx(1 / 7, abs=1e-12)
+
+
+def test_sign_flips_match_sampling_with_the_real_corruption_and_environment():
+    """Slippery lake at e = 0.3: each pair's exact probability against sampled experiences, where the next
+    state comes from the environment's own step and the term from the heuristic and heurl's corrupt()."""
+    e = 0.3
+    data = study_data(dict(LAKE, slippery=True), table([0, 1, 2, 1, 2, 3, 2, 3, 4]), error_rates=(0.0, e))
+    config = parse_study(data)
+    task = config.tasks[0]
+    env = task.env.build()
+    condition = next(c for c in conditions(config) if c.error_rate == e)
+    params = heuristic_params(task, config.algorithms[0].config, condition)
+    heuristic = heuristic_for(task.heuristic, env, task.env)
+    reference = optimal_reference(transition_model(env, "lake"), GAMMA)
+    n = 4000
+
+    def received(key, cell, action):
+        _, state = env.reset(key)
+        state = state.replace(inner=state.inner.replace(pos=jnp.int32(cell)), obs=jnp.int32(cell))
+        step_key, draw_key = jax.random.split(key)
+        _, next_state, _, terminated, *_ = env.step(step_key, state, action)
+        return corrupt(corruption_draws(draw_key), heuristic.term(params, state, next_state, terminated),
+                       params)[0]
+
+    sample = jax.jit(jax.vmap(received, in_axes=(0, None, None)))
+    against, count = [], 0
+    for cell in (0, 1, 2, 3, 5, 6, 7):
+        q = reference.q[cell]
+        for a in range(4):
+            for b in range(4):
+                if q[a] - q[b] > 1e-9:
+                    ta = np.asarray(sample(jax.random.split(jax.random.key(10 * cell + a), n), cell, a), float)
+                    tb = np.asarray(sample(jax.random.split(jax.random.key(1000 + 10 * cell + b), n), cell, b),
+                                    float)
+                    against.append(np.mean(ta < tb - 1e-9))
+    sampled = float(np.mean(against))
+    exact = row(assess(config), error_rate=e).disagreement
+    standard_error = np.sqrt(0.25 / (n * len(against)))
+    assert abs(sampled - exact) < 5 * standard_error
+    assert exact > row(assess(config), error_rate=0.0).disagreement  # flips do add disagreement here
+
+
+def bellman_residual(P, values, gamma):
+    worst = 0.0
+    for s in range(len(P)):
+        best = max(sum(p * (r + (0.0 if done else gamma * values[nxt])) for p, nxt, r, done in P[s][a])
+                   for a in range(len(P[s])))
+        worst = max(worst, abs(best - values[s]))
+    return worst
+
+
+@pytest.mark.parametrize("env_id, kwargs", [("FrozenLake-v1", {"is_slippery": True}), ("Taxi-v4", {}),
+                                            ("CliffWalking-v1", {})])
+def test_optimal_values_solve_gymnasiums_bellman_equation(env_id, kwargs):
+    gym_env = gymnasium.make(env_id, **kwargs)
+    P = gym_env.unwrapped.P
+    reference = optimal_reference(from_table(P, np.ones(len(P), bool)), GAMMA)
+    assert bellman_residual(P, reference.values, GAMMA) < 1e-9
+
+
+def test_optimal_value_is_the_optimal_policys_simulated_return():
+    gym_env = gymnasium.make("FrozenLake-v1", is_slippery=True, max_episode_steps=2000)
+    P = gym_env.unwrapped.P
+    reference = optimal_reference(from_table(P, np.ones(len(P), bool)), GAMMA)
+    policy = reference.q.argmax(1)
+    returns = []
+    for seed in range(3000):
+        s, _ = gym_env.reset(seed=seed)
+        total, discount, done = 0.0, 1.0, False
+        while not done:
+            s, r, terminated, truncated, _ = gym_env.step(int(policy[s]))
+            total += discount * r
+            discount *= GAMMA
+            done = terminated or truncated
+        returns.append(total)
+    standard_error = np.std(returns) / np.sqrt(len(returns))
+    assert abs(np.mean(returns) - reference.values[0]) < 4 * standard_error
+
+
+def test_heurls_frozen_lake_model_is_gymnasiums():
+    desc = ["SFFF", "FHFH", "FFFH", "HFFG"]
+    config = parse_study(study_data({"name": "FrozenLake", "desc": desc, "slippery": True}, {"name": "none"}))
+    ours = optimal_reference(transition_model(config.tasks[0].env.build(), "lake"), GAMMA)
+    P = gymnasium.make("FrozenLake-v1", desc=desc, is_slippery=True).unwrapped.P
+    theirs = optimal_reference(from_table(P, np.ones(len(P), bool)), GAMMA)
+    np.testing.assert_allclose(ours.q, theirs.q, atol=1e-9)
