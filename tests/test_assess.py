@@ -182,3 +182,107 @@ def test_heurls_frozen_lake_model_is_gymnasiums():
     P = gymnasium.make("FrozenLake-v1", desc=desc, is_slippery=True).unwrapped.P
     theirs = optimal_reference(from_table(P, np.ones(len(P), bool)), GAMMA)
     np.testing.assert_allclose(ours.q, theirs.q, atol=1e-9)
+
+
+GOOD = {"label": "good", "heuristic": table([0, 1, 2, 3])}
+WRONG = {"label": "wrong goal", "heuristic": table([0, 2, 1, 0])}
+
+
+def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics(tmp_path, monkeypatch, capsys):
+    from heurl.analysis.results import StudyResults
+    from heurl.cli import main
+    from heurl.study.run import run_study
+
+    heuristic = table([0, 1, 2, 3])
+    plain = parse_study(study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True))
+    first = run_study(plain, tmp_path, workers=1, progress=False)
+    two = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True, assess={"heuristics": [GOOD, WRONG]})
+    before = {r.run_id for r in plan_runs(plain)}
+    after = {r.run_id: r for r in plan_runs(parse_study(two))}
+    assert before <= set(after)
+    new = [r for i, r in after.items() if i not in before]
+    assert sorted({r.condition.label for r in new}) == ["good", "wrong goal"]
+    assert len(new) == 2 * len(plain.seeds)  # one algorithm, two heuristics, every seed
+    (tmp_path / "two.yaml").write_text(__import__("yaml").safe_dump(two))
+    results = StudyResults.load(tmp_path)  # what `study run` would train next: exactly the new runs
+    results.study, results.planned = parse_study(two), list(after.values())
+    assert {r.run_id for r in results.planned if r.run_id not in results.stored} == {r.run_id for r in new}
+
+    one = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True, assess={"heuristics": [GOOD]})
+    second = run_study(parse_study(one), tmp_path, workers=1, progress=False)
+    assert (second.trained, second.already_stored) == (len(plain.seeds), first.trained)
+
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    (tmp_path / "one.yaml").write_text(__import__("yaml").safe_dump(one))
+    assert main(["heuristic", "assess", "../one.yaml", "--out", "..", "--csv", "assess.csv"]) == 0
+    assert "predicted_success_Q" in capsys.readouterr().out
+    with open("assess.csv") as f:
+        rows = list(csv.DictReader(f))
+    header = list(rows[0])
+    assert header[:7] == ["label", "disagreement", "disagreement_low", "disagreement_high", "silent",
+                          "action_disagreement", "rank_correlation"]
+    for column in ("predicted_success_Q", "predicted_success_Q_low", "predicted_success_Q_high",
+                   "measured_success_Q", "measured_success_Q_low", "measured_success_Q_high"):
+        assert column in header
+    assert [r["label"] for r in rows] == ["study", "study", "good"]
+    for r in rows:
+        assert float(r["predicted_success_Q_low"]) <= float(r["predicted_success_Q"]) <= float(
+            r["predicted_success_Q_high"])
+    # "good" is the study's own heuristic at e = 0: same disagreement, so predicted = that point's success
+    assert float(rows[2]["disagreement"]) == float(rows[0]["disagreement"])
+    assert float(rows[2]["predicted_success_Q"]) == float(rows[0]["measured_success_Q"])
+
+
+def refused(tmp_path, capsys, data, command=("heuristic", "assess"), files=None):
+    """Run the command on ``data`` (a study mapping) and return its one error line; nothing may be written."""
+    import yaml
+
+    from heurl.cli import main
+
+    for name, text in (files or {}).items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
+    extra = ["--csv", str(tmp_path / "out.csv")] if command[0] == "heuristic" else ["--no-estimate"]
+    assert main([*command, str(tmp_path / "s.yaml"), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("heurl: error: "), err
+    assert not (tmp_path / "out.csv").exists()
+    return err[0]
+
+
+@pytest.mark.parametrize("heuristics, field, words", [
+    ([{"label": "Q", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "algorithm label"),
+    ([{"label": "e=0", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "condition label"),
+    ([{"label": "no heuristic", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "condition"),
+    ([{"label": "study", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "study's own"),
+    ([GOOD, {"label": "good", "heuristic": table([1, 1, 1, 1])}], "assess.heuristics[1].label", "earlier"),
+    ([{"label": "short", "heuristic": table([0, 1, 2])}], "assess.heuristics[0].heuristic.values", "4 obs"),
+])
+def test_bad_assess_sections_are_refused_in_one_line(tmp_path, capsys, heuristics, field, words):
+    data = study_data(CORRIDOR, table([0, 1, 2, 3]), baseline=True, assess={"heuristics": heuristics})
+    line = refused(tmp_path, capsys, data)
+    assert line.startswith(f"heurl: error: {field}: ") and words in line
+    assert refused(tmp_path, capsys, data, ("study", "check")) == line  # study check refuses it too
+
+
+def test_a_heuristic_that_reads_observations_the_task_lacks_is_refused(tmp_path, capsys):
+    code = "import jax.numpy as jnp\n\n\ndef potential(obs):\n    return obs[0] + obs[1]\n"
+    data = study_data(CORRIDOR, table([0, 1, 2, 3]), assess={"heuristics": [
+        {"label": "pair", "heuristic": {"name": "python", "file": "pair.py", "function": "potential"}}]})
+    line = refused(tmp_path, capsys, data, files={"pair.py": code})
+    assert line.startswith("heurl: error: assess.heuristics[0].heuristic: ")
+
+
+def test_an_optimal_reference_without_a_model_names_the_task_and_the_learned_way(tmp_path, capsys):
+    data = study_data({"name": "gymnasium", "id": "CartPole-v1", "success": {"return_at_least": 100}},
+                      {"name": "none"}, assess={"reference": {"name": "optimal"}})
+    data["algorithms"] = [{"name": "dqn", "label": "DQN", "hyperparameters": {"episodes": 10, "eval_every": 10}}]
+    line = refused(tmp_path, capsys, data)
+    assert line.startswith("heurl: error: assess.reference.name: task 'CartPole-v1' ") and "learned" in line
+
+
+def test_a_learned_reference_names_an_algorithm_label_of_the_study(tmp_path, capsys):
+    data = study_data(CORRIDOR, table([0, 1, 2, 3]), baseline=True,
+                      assess={"reference": {"name": "learned", "from": "nobody"}})
+    assert refused(tmp_path, capsys, data).startswith("heurl: error: assess.reference.from: 'nobody' ")
