@@ -286,3 +286,45 @@ def test_a_learned_reference_names_an_algorithm_label_of_the_study(tmp_path, cap
     data = study_data(CORRIDOR, table([0, 1, 2, 3]), baseline=True,
                       assess={"reference": {"name": "learned", "from": "nobody"}})
     assert refused(tmp_path, capsys, data).startswith("heurl: error: assess.reference.from: 'nobody' ")
+
+
+class Corridor:
+    """A JAX environment of this test's own: cells 0 1 2 G, actions left (a wall at 0) and right; entering
+    G pays 1 and ends the episode. No transition model: only a learned reference can assess it."""
+
+    def __init__(self):
+        from heurl.envs.core import Discrete
+
+        self.observation_space, self.action_space, self.max_episode_steps = Discrete(4), Discrete(2), 10
+
+    def reset(self, key):
+        return jnp.int32(0), jnp.int32(0)
+
+    def step(self, key, state, action):
+        cell = jnp.clip(state + 2 * action - 1, 0, 3).astype(jnp.int32)
+        done = cell == 3
+        return cell, cell, done.astype(jnp.float32), done, jnp.bool_(False), {"success": done}
+
+
+def test_a_learned_reference_measures_the_states_its_policy_visits():
+    from heurl.assess.learned import LearnedValues, drawn_states, learned_assessment
+    from heurl.envs import register
+
+    register("assess_test_corridor", Corridor)
+    data = study_data({"name": "assess_test_corridor"}, table([0, 2, 1, 0]), baseline=True,
+                      assess={"reference": {"name": "learned", "from": "Q", "states": 300, "outcomes": 2}})
+    config = parse_study(data)
+    v_star = jnp.array([GAMMA ** 2, GAMMA, 1.0, 0.0])
+    always_right = lambda key, obs: jnp.int32(1)  # noqa: E731  visits 0, 1, 2 once per episode
+    reference = LearnedValues([lambda obs: v_star[obs]] * 2, [always_right] * 2)
+    (r,) = learned_assessment(config, config.tasks[0], config.assess, reference)
+    # By hand: F = 0.99 Phi(s') - Phi(s) with Phi = [0, 2, 1, 0]; right is the better action everywhere.
+    # state 0: left (wall) 0 vs right 1.98 agree; state 1: left -2 vs right -1.01 agree;
+    # state 2: left 0.98 vs right -1 against. Each state is drawn about a third of the time.
+    drawn = drawn_states(Corridor(), reference.policies, 300, jax.random.split(jax.random.key(0))[0])[1]
+    visits = np.bincount(np.asarray(drawn), minlength=3)
+    assert r.measures.disagreement == pytest.approx(visits[2] / visits.sum(), abs=1e-12)
+    assert r.measures.silent == 0.0
+    assert r.measures.action_disagreement == pytest.approx(visits[2] / visits.sum(), abs=1e-12)
+    assert r.low < r.measures.disagreement < r.high  # the drawn states' resamples spread it
+    assert abs(r.measures.disagreement - 1 / 3) < 0.1

@@ -1,0 +1,219 @@
+"""The learned reference, for tasks without a model: V from a stored study's runs without heuristic.
+
+``reference: {name: learned, from: LABEL}``. Each stored seed of LABEL's no-heuristic condition gives a
+value function ``values(obs_batch) -> V`` (its best checkpoint, through the algorithm contract's
+``value(policy, obs)``: ``stored_values``) and its policy. States are drawn from the policies'
+episodes (``states`` of them, uniformly among the states the episodes passed through before they
+ended, every seed's episodes pooled). From each drawn state every action is stepped ``outcomes``
+times from the same state (JAX environments are pure: a state can be stepped again); Box actions are
+``box_actions`` uniform draws inside the action space's bounds (unbounded sides: [-1, 1]), drawn
+per state, each then treated as one of the state's actions. Each seed's Q(s, a) is the mean over the
+outcomes of r + gamma V(s') (V = 0 after a terminating step), and the reference is the seeds' mean.
+The measures (heurl.assess.measures) weight each outcome equally. Their interval resamples the drawn
+states and the seeds together (``LEARNED_REPS`` resamples), so the seeds' spread is carried into it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from heurl.assess.measures import measures, order_probabilities
+from heurl.assess.terms import potential_function
+from heurl.envs.core import Discrete
+from heurl.envs.observed import ObservedEnv
+from heurl.errors import ConfigError
+from heurl.study.config import AssessSpec, StudyConfig, TaskSpec, heuristic_for
+from heurl.study.plan import Condition, heuristic_params, task_of_condition
+
+LEARNED_REPS = 1000  # bootstrap resamples of the drawn states and seeds
+EPISODES_PER_SEED = 8  # episodes each reference policy plays for the states to be drawn from
+
+
+@dataclass(frozen=True)
+class LearnedValues:
+    values: Sequence[Callable]  # per seed: values(obs_batch) -> V [batch]
+    policies: Sequence[Callable]  # per seed: act(key, obs) -> action, the policy whose episodes give states
+
+
+@dataclass(frozen=True)
+class Experiences:
+    """Every drawn state's actions, each stepped ``outcomes`` times: arrays [N, A, M] (obs [N, A, M, ...])."""
+
+    states: object  # the drawn states, a pytree with leading axis N
+    obs: np.ndarray  # [N, ...] their observations
+    actions: np.ndarray  # [N, A, ...]
+    next_obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    next_states: object
+
+
+def drawn_states(env, policies: Sequence[Callable], count: int, key: jax.Array):
+    """``count`` states, uniform over those the policies' episodes passed through (pooled), and their obs."""
+    steps = env.max_episode_steps
+
+    def episode(act, key):
+        reset_key, key = jax.random.split(key)
+        obs, state = env.reset(reset_key)
+
+        def step(carry, key):
+            obs, state, done = carry
+            act_key, step_key = jax.random.split(key)
+            next_obs, next_state, _, terminated, truncated, _ = env.step(step_key, state, act(act_key, obs))
+            return (next_obs, next_state, done | terminated | truncated), (state, obs, ~done)
+
+        return jax.lax.scan(step, (obs, state, jnp.bool_(False)), jax.random.split(key, steps))[1]
+
+    pooled = []
+    for i, act in enumerate(policies):
+        keys = jax.random.split(jax.random.fold_in(key, i), EPISODES_PER_SEED)
+        states, obs, active = jax.vmap(lambda k, act=act: episode(act, k))(keys)
+        flat = lambda x: np.asarray(x).reshape((-1,) + np.shape(x)[2:])  # noqa: E731
+        keep = flat(active)
+        pooled.append((jax.tree.map(lambda x: flat(x)[keep], states), flat(obs)[keep]))
+    states = jax.tree.map(lambda *xs: np.concatenate(xs), *[p[0] for p in pooled])
+    obs = np.concatenate([p[1] for p in pooled])
+    chosen = np.random.default_rng(0).integers(len(obs), size=count)
+    return jax.tree.map(lambda x: x[chosen], states), obs[chosen]
+
+
+def _actions(space, count: int, key: jax.Array, box_actions: int) -> jnp.ndarray:
+    """[N, A, ...]: every action of a Discrete space, or ``box_actions`` uniform draws per state in a Box."""
+    if isinstance(space, Discrete):
+        return jnp.broadcast_to(jnp.arange(space.n, dtype=jnp.int32), (count, space.n))
+    low, high = (jnp.broadcast_to(jnp.asarray(b, jnp.float32), space.shape) for b in (space.low, space.high))
+    low, high = jnp.where(jnp.isfinite(low), low, -1.0), jnp.where(jnp.isfinite(high), high, 1.0)
+    return jax.random.uniform(key, (count, box_actions, *space.shape), minval=low, maxval=high)
+
+
+def experiences(env, states, obs, outcomes: int, box_actions: int, key: jax.Array) -> Experiences:
+    from heurl.envs.gymnasium_env import GymnasiumEnv
+
+    if isinstance(getattr(env, "env", env), GymnasiumEnv):
+        raise ConfigError("assess.reference.name", "a learned reference steps each drawn state again, which a "
+                          "Gymnasium environment on the host cannot", "use a JAX environment, or name: optimal")
+    count = len(obs)
+    action_key, step_key = jax.random.split(key)
+    actions = _actions(env.action_space, count, action_key, box_actions)
+    keys = jax.random.split(step_key, count * actions.shape[1] * outcomes).reshape(count, actions.shape[1],
+                                                                                     outcomes)
+
+    def one(state, action, key):
+        next_obs, next_state, reward, terminated, *_ = env.step(key, state, action)
+        return next_obs, next_state, reward, terminated
+
+    over_outcomes = jax.vmap(one, in_axes=(None, None, 0))
+    over_actions = jax.vmap(over_outcomes, in_axes=(None, 0, 0))
+    next_obs, next_states, reward, terminated = jax.jit(jax.vmap(over_actions))(states, actions, keys)
+    return Experiences(states, obs, np.asarray(actions), np.asarray(next_obs), np.asarray(reward, np.float64),
+                       np.asarray(terminated), next_states)
+
+
+def received_terms(heuristic, params, ex: Experiences) -> np.ndarray:
+    """[N, A, M]: the heuristic's term of each experience as the learner receives it."""
+    term = lambda s, n, t: params.scale * heuristic.term(params, s, n, t)  # noqa: E731
+    over = jax.vmap(jax.vmap(jax.vmap(term, in_axes=(None, 0, 0)), in_axes=(None, 0, 0)))
+    return np.asarray(jax.jit(over)(ex.states, ex.next_states, ex.terminated), np.float32).astype(np.float64)
+
+
+def seed_values(reference: LearnedValues, ex: Experiences, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per seed: Q [seeds, N, A] (mean over outcomes) and V of the drawn states [seeds, N]."""
+    qs, vs = [], []
+    flat_next = ex.next_obs.reshape((-1,) + ex.next_obs.shape[3:])
+    for values in reference.values:
+        future = np.asarray(values(flat_next), np.float64).reshape(ex.reward.shape)
+        qs.append(np.mean(ex.reward + gamma * np.where(ex.terminated, 0.0, future), axis=-1))
+        vs.append(np.asarray(values(ex.obs), np.float64))
+    return np.stack(qs), np.stack(vs)
+
+
+@dataclass(frozen=True)
+class LearnedMeasures:
+    point: object  # Measures
+    low: float  # the disagreement's interval over resampled states and seeds
+    high: float
+
+
+def learned_measures(received: np.ndarray, q: np.ndarray, v: np.ndarray, potential: np.ndarray | None,
+                     error_rate: float, confidence: float, seed: int = 0) -> LearnedMeasures:
+    order = order_probabilities(received, np.full(received.shape, 1.0 / received.shape[-1]), error_rate)
+    point = measures(order, q.mean(0), v.mean(0), potential)
+    rng = np.random.default_rng(seed)
+    n, seeds = q.shape[1], q.shape[0]
+    draws = []
+    for _ in range(LEARNED_REPS):
+        weights = np.bincount(rng.integers(n, size=n), minlength=n)
+        chosen = rng.integers(seeds, size=seeds)
+        draws.append(measures(order, q[chosen].mean(0), v[chosen].mean(0), potential, weights).disagreement)
+    low, high = np.nanquantile(draws, [(1 - confidence) / 2, (1 + confidence) / 2])
+    return LearnedMeasures(point, float(low), float(high))
+
+
+def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, reference: LearnedValues,
+                       key: jax.Array | None = None) -> list:
+    """The rows of ``heurl.assess.assess`` for ``task`` against a learned reference (see the module)."""
+    from heurl.assess.assess import Assessed, heuristic_conditions, label_of
+
+    key = jax.random.key(0) if key is None else key
+    states_key, experience_key = jax.random.split(key)
+    env = ObservedEnv(task.env.build()) if not task.env.observed else task.env.build()
+    states, obs = drawn_states(env, reference.policies, spec.reference.states, states_key)
+    ex = experiences(env, states, obs, spec.reference.outcomes, spec.reference.box_actions, experience_key)
+    q, v = seed_values(reference, ex, spec.reference.gamma)
+    config = study.algorithms[0].config
+    rows = []
+    for condition in heuristic_conditions(study):
+        run_task = task_of_condition(task, study, condition)
+        heuristic = heuristic_for(run_task.heuristic, env, run_task.env, "heuristic")
+        params = heuristic_params(run_task, config, condition)
+        phi = potential_function(heuristic)
+        potential = None if phi is None else np.asarray(jax.jit(jax.vmap(phi))(ex.states), np.float64)
+        m = learned_measures(received_terms(heuristic, params, ex), q, v, potential, condition.error_rate,
+                             study.analysis.confidence)
+        rows.append(Assessed(task.name, label_of(condition), condition, m.point, m.low, m.high))
+    return rows
+
+
+def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
+    """LEAD: WIRE AFTER MERGING the run-skeleton branch (``Algorithm.value(policy, obs) -> V(s)``).
+
+    The value functions and policies of ``label``'s stored runs without heuristic on ``task``, from their
+    best checkpoints. This is the one place the learned mode meets stored policies; everything else is
+    tested with injected value functions (tests/test_assess.py)."""
+    from heurl.algos.registry import algorithm
+    from heurl.analysis.results import StudyResults
+    from heurl.policy.acting import acting
+    from heurl.policy.stored import StoredRun
+
+    results = StudyResults.load(out)
+    runs = [r for r in results.planned if r.label == label and r.task == task.name
+            and r.condition == Condition(False) and r.run_id in results.stored]
+    if not runs:
+        raise ConfigError("assess.reference.from", f"{out} holds no runs of {label!r} without heuristic on "
+                          f"{task.name!r}", "train them first (heurl study run), or name a label that has them")
+    values, policies = [], []
+    for spec in runs:
+        stored = StoredRun.load(out, spec.run_id)
+        algo = algorithm(spec.algorithm)
+        if not hasattr(algo, "value"):
+            raise ConfigError("assess.reference.from", f"{spec.algorithm} offers no value(policy, obs) yet",
+                              "use a reference: {name: optimal} where the task has a model")
+        params = stored.params("best")
+        env, _ = stored.build()
+        values.append(lambda obs, algo=algo, params=params: algo.value(params, obs))
+        policies.append(acting(spec.algorithm, spec.config, env, params).act)
+    return LearnedValues(tuple(values), tuple(policies))
+
+
+def learned_rows(study: StudyConfig, task: TaskSpec, spec: AssessSpec, out) -> list:
+    if out is None:
+        raise ConfigError("assess.reference", "a learned reference reads a stored study's runs",
+                          "give the result folder: heurl heuristic assess STUDY.yaml --out DIR")
+    return learned_assessment(study, task, spec, stored_values(out, spec.reference.label, task))
+
+
