@@ -328,3 +328,24 @@ def test_a_learned_reference_measures_the_states_its_policy_visits():
     assert r.measures.action_disagreement == pytest.approx(visits[2] / visits.sum(), abs=1e-12)
     assert r.low < r.measures.disagreement < r.high  # the drawn states' resamples spread it
     assert abs(r.measures.disagreement - 1 / 3) < 0.1
+
+
+def test_a_learned_reference_without_stored_runs_of_its_label_is_refused(tmp_path, capsys):
+    import yaml
+
+    from heurl.cli import main
+    from heurl.study.run import STUDY_FILE
+
+    data = study_data(CORRIDOR, table([0, 1, 2, 3]), baseline=True,
+                      assess={"reference": {"name": "learned", "from": "Q"}})
+    (tmp_path / "stored").mkdir()
+    (tmp_path / "stored" / STUDY_FILE).write_text(yaml.safe_dump(data))  # a result folder with no runs yet
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
+    csv_file = tmp_path / "out.csv"
+    assert main(["heuristic", "assess", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "stored"),
+                 "--csv", str(csv_file)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("heurl: error: assess.reference.from: ") and "'Q'" in err[0]
+    assert not csv_file.exists()
+    assert main(["heuristic", "assess", str(tmp_path / "s.yaml")]) == 2  # and no --out at all
+    assert capsys.readouterr().err.startswith("heurl: error: assess.reference: ")
