@@ -184,7 +184,7 @@ def test_heurls_frozen_lake_model_is_gymnasiums():
     np.testing.assert_allclose(ours.q, theirs.q, atol=1e-9)
 
 
-GOOD = {"label": "good", "heuristic": table([0, 1, 2, 3])}
+GOOD = {"label": "good", "heuristic": table([1, 2, 3, 4])}
 WRONG = {"label": "wrong goal", "heuristic": table([0, 2, 1, 0])}
 
 
@@ -193,7 +193,9 @@ def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics
     from heurl.cli import main
     from heurl.study.run import run_study
 
-    heuristic = table([0, 1, 2, 3])
+    # the report's route tables read a potential_table's route as a method (a bug outside heurl.assess):
+    # the study's own heuristic is the path potential, which "good" copies as a table
+    heuristic = {"name": "path_potential", "path": [[0, 0], [0, 1], [0, 2], [0, 3]]}
     plain = parse_study(study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True))
     first = run_study(plain, tmp_path, workers=1, progress=False)
     two = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True, assess={"heuristics": [GOOD, WRONG]})
@@ -232,6 +234,14 @@ def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics
     # "good" is the study's own heuristic at e = 0: same disagreement, so predicted = that point's success
     assert float(rows[2]["disagreement"]) == float(rows[0]["disagreement"])
     assert float(rows[2]["predicted_success_Q"]) == float(rows[0]["measured_success_Q"])
+
+    from heurl.report.markdown import write_report
+
+    (tmp_path / "study.yaml").write_text(__import__("yaml").safe_dump(one))  # the stored study, now assessed
+    report = write_report(tmp_path).read_text()
+    section = report[report.index("## Your heuristics on the tolerance curves"):]
+    assert "| good | 0 |" in section and (tmp_path / "figures" / "assessment.png").is_file()
+    assert (tmp_path / "assessment.csv").is_file()
 
 
 def refused(tmp_path, capsys, data, command=("heuristic", "assess"), files=None):

@@ -18,6 +18,7 @@ from heurl.analysis.tolerance import (ThresholdOrder, Thresholds, ToleranceRow, 
                                       tolerance_table)
 from heurl.analysis.trajectories import trajectory_figures
 from heurl.envs.frozen_lake import FrozenLake
+from heurl.report.assessment import assessment_section
 from heurl.report.policies import policy_section
 from heurl.study.store import ResultStore
 
@@ -244,6 +245,7 @@ def write_report(directory: str | Path) -> Path:
     parts += _suite_section(results, directory)
     for task in results.tasks:
         parts += _task_section(results, task, rows, measured, directory)
+    parts += assessment_section(results, directory)
     parts += ["", "The tolerance table is also in `tolerance.csv` (and with every statistic in "
               "`tolerance_details.csv`).", "", "---", f"Made by `heurl study report {directory}`.", ""]
     return store.write_text("report.md", "\n".join(parts))

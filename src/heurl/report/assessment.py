@@ -1,0 +1,106 @@
+"""The report's "Your heuristics on the tolerance curves": where each assessed heuristic lands.
+
+For a study with an ``assess:`` section: per task, each algorithm's tolerance curve drawn against the
+study heuristic's disagreement (one point per error rate, the share of seeds that succeed with its
+bootstrap interval), each assessed heuristic as a labelled marker at its own disagreement: hollow at
+the success the curve predicts, filled at the success measured once its runs are stored; and the table
+of ``heurl heuristic assess`` (also written as ``assessment.csv``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from heurl.analysis.figures import COLORS, plt, slug
+from heurl.analysis.results import StudyResults
+from heurl.errors import ConfigError
+from heurl.study.config import STUDY_LABEL
+from heurl.study.store import ResultStore
+
+TITLE = "Your heuristics on the tolerance curves"
+
+
+def _interval(frame, column: str) -> str:
+    values = [frame.get(column + suffix) for suffix in ("", "_low", "_high")]
+    if values[0] is None or not np.isfinite(values[0]):
+        return "-"
+    return f"{values[0]:.2f} [{values[1]:.2f}, {values[2]:.2f}]"
+
+
+def assessment_figure(frame, algorithms: list[str], path: Path, title: str) -> Path:
+    """Success against disagreement: the curves from the study's rows, markers for the assessed ones."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    own = frame[frame.label == STUDY_LABEL].sort_values("disagreement")
+    assessed = frame[frame.label != STUDY_LABEL]
+    for i, algorithm in enumerate(algorithms):
+        color, column = COLORS[i % len(COLORS)], f"measured_success_{algorithm}"
+        if column in own:
+            ax.errorbar(own.disagreement, own[column], yerr=[own[column] - own[column + "_low"],
+                                                              own[column + "_high"] - own[column]],
+                        color=color, marker="o", capsize=3, label=f"{algorithm} (study heuristic, e swept)")
+            for _, r in own.iterrows():
+                ax.annotate(f"e={r.error_rate:g}", (r.disagreement, r[column]), fontsize=7, color=color,
+                            textcoords="offset points", xytext=(3, -9))
+        predicted = f"predicted_success_{algorithm}"
+        if predicted in assessed:
+            ax.scatter(assessed.disagreement, assessed[predicted], facecolors="none", edgecolors=color, s=60)
+        if column in assessed:
+            ax.scatter(assessed.disagreement, assessed[column], color=color, marker="D", s=30)
+    for _, r in assessed.iterrows():
+        ax.annotate(r.label, (r.disagreement, 1.02), rotation=60, fontsize=7, ha="left", va="bottom")
+        ax.axvline(r.disagreement, color="0.85", lw=0.8, zorder=0)
+    ax.set(xlabel="disagreement with the reference", ylabel="share of seeds that succeed", ylim=(-0.05, 1.05),
+           title=title)
+    ax.plot([], [], "o", mfc="none", mec="0.3", label="assessed: predicted")
+    ax.plot([], [], "D", color="0.3", label="assessed: measured")
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def assessment_section(results: StudyResults, directory: Path) -> list[str]:
+    """The section's markdown lines; none for a study without ``assess:``."""
+    if results.study.assess is None:
+        return []
+    from heurl.assess.assess import assess
+
+    parts = [f"## {TITLE}", ""]
+    try:
+        frame = assess(results.study, directory)
+    except ConfigError as error:  # e.g. a learned reference whose runs are not stored yet
+        return parts + [f"Not assessed: {error}.", ""]
+    ResultStore(directory).write_text("assessment.csv", frame.to_csv(index=False))
+    reference = results.study.assess.reference
+    parts += [f"Disagreement (docs/assess.md): for a state and two actions whose {reference.name} reference "
+              f"values differ (gamma {reference.gamma}), the probability that one experience of each, with "
+              "the heuristic term as the learner receives it, ranks them the wrong way; averaged over the "
+              "reachable states and pairs. The curves are the study's own heuristic at each error rate; each "
+              "assessed heuristic's predicted success interpolates them, with a bootstrap interval over the "
+              "seeds, and beside it the success measured once its runs are stored.", ""]
+    algorithms = results.labels
+    tasks = frame["task"].unique() if "task" in frame else [None]
+    for task in tasks:
+        rows = frame if task is None else frame[frame.task == task]
+        name = "assessment" if task is None else f"assessment_{slug(str(task))}"
+        path = assessment_figure(rows, algorithms, directory / "figures" / f"{name}.png",
+                                 TITLE if task is None else f"{task}")
+        parts += [f"![{TITLE}]({path.relative_to(directory)})", ""]
+        header = ["heuristic", "e", "disagreement", "silent", "action disagr.", "rank corr."]
+        header += [f"{a}: predicted" for a in algorithms] + [f"{a}: measured" for a in algorithms]
+        header += ["predicted best"]
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for _, r in rows.iterrows():
+            cells = [r.label, f"{r.error_rate:g}", f"{r.disagreement:.3f}", f"{r.silent:.3f}",
+                     f"{r.action_disagreement:.3f}",
+                     "-" if not np.isfinite(r.rank_correlation) else f"{r.rank_correlation:.2f}"]
+            cells += [_interval(r, f"predicted_success_{a}") for a in algorithms]
+            cells += [_interval(r, f"measured_success_{a}") for a in algorithms]
+            cells.append(r.get("predicted_best", "") or "-")
+            lines.append("| " + " | ".join(cells) + " |")
+        parts += lines + [""]
+    return parts + ["The table is also in `assessment.csv`.", ""]
