@@ -50,17 +50,22 @@ def label_of(condition: Condition) -> str:
 
 def _exact(study: StudyConfig, task: TaskSpec, spec: AssessSpec) -> list[Assessed]:
     config = study.algorithms[0].config  # the terms' gamma_shape where the heuristic leaves it to the learner
-    rows, model, reference = [], None, None
+    envs, terms, rows = {}, {}, []  # built once per observed flag; terms once per heuristic and its params
+    model = reference = None
     for condition in heuristic_conditions(study):
         run_task = task_of_condition(task, study, condition)
-        env = run_task.env.build()
+        if run_task.env.observed not in envs:
+            envs[run_task.env.observed] = run_task.env.build()
+        env = envs[run_task.env.observed]
         if model is None:
             model = transition_model(env, task.name)
             reference = optimal_reference(model, spec.reference.gamma)
-        heuristic = heuristic_for(run_task.heuristic, env, run_task.env, "heuristic")
         params = heuristic_params(run_task, config, condition)
-        terms = model_terms(heuristic, env, model, params)
-        m = exact_measures(model, reference, terms, condition.error_rate)
+        key = (condition.assessed, float(params.gamma_shape), float(params.scale))
+        if key not in terms:
+            heuristic = heuristic_for(run_task.heuristic, env, run_task.env, "heuristic")
+            terms[key] = model_terms(heuristic, env, model, params)
+        m = exact_measures(model, reference, terms[key], condition.error_rate)
         rows.append(Assessed(task.name, label_of(condition), condition, m, m.disagreement, m.disagreement))
     return rows
 

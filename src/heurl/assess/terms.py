@@ -56,23 +56,25 @@ def potential_function(heuristic):
 
 
 def model_terms(heuristic, env, model: TabularModel, params: HeuristicParams) -> ModelTerms:
+    """The heuristic's received term on every (state, action, outcome) of ``model``, and its potential on
+    every state, in one compiled call (numpy inputs, so nothing else compiles)."""
     template = _template(env)
-    n_states, n_actions, width = model.prob.shape
-    index = jnp.arange(n_states, dtype=jnp.int32)
-    action = jnp.broadcast_to(jnp.arange(n_actions, dtype=jnp.int32)[None, :, None], model.prob.shape)
-    source = jnp.broadcast_to(index[:, None, None], model.prob.shape)
+    shape = model.prob.shape
+    source = np.broadcast_to(np.arange(shape[0], dtype=np.int32)[:, None, None], shape).ravel()
+    action = np.broadcast_to(np.arange(shape[1], dtype=np.int32)[None, :, None], shape).ravel()
+    phi = potential_function(heuristic)
 
     def term(s, a, s_next, terminated):
         state = state_at(template, s, jnp.int32(0))
         return params.scale * heuristic.term(params, state, state_at(template, s_next, a), terminated)
 
-    flat = lambda x: jnp.ravel(jnp.asarray(x))  # noqa: E731
-    received = jax.jit(jax.vmap(term))(flat(source), flat(action), flat(model.next_state.astype(np.int32)),
-                                       flat(model.terminated))
-    received = np.asarray(received, np.float32).astype(np.float64).reshape(model.prob.shape)
-    phi = potential_function(heuristic)
-    potential = None
-    if phi is not None:
-        potential = np.asarray(jax.jit(jax.vmap(lambda s: phi(state_at(template, s, jnp.int32(0)))))(index),
-                               np.float32).astype(np.float64)
-    return ModelTerms(received, potential)
+    def evaluated(source, action, next_state, terminated, states):
+        received = jax.vmap(term)(source, action, next_state, terminated)
+        if phi is None:
+            return received, None
+        return received, jax.vmap(lambda s: phi(state_at(template, s, jnp.int32(0))))(states)
+
+    received, potential = jax.jit(evaluated)(source, action, model.next_state.astype(np.int32).ravel(),
+                                             model.terminated.ravel(), np.arange(shape[0], dtype=np.int32))
+    as_float64 = lambda x: np.asarray(x, np.float32).astype(np.float64)  # noqa: E731
+    return ModelTerms(as_float64(received).reshape(shape), None if potential is None else as_float64(potential))

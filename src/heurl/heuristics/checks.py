@@ -48,10 +48,13 @@ def random_transitions(env, key: jax.Array, count: int = SAMPLED_TRANSITIONS):
     return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batched)
 
 
-def check_heuristic(heuristic, env, field: str, user_file: str | None = None) -> None:
-    """Raise ``ConfigError`` under ``field`` where ``heuristic`` fails on ``env``'s transitions."""
+def check_heuristic(heuristic, env, field: str, user_file: str | None = None, transitions=None) -> None:
+    """Raise ``ConfigError`` under ``field`` where ``heuristic`` fails on ``env``'s transitions
+    (``transitions``: those of ``random_transitions(env, key(0))``, when several heuristics share them)."""
     params = HeuristicParams()
-    state, next_state, terminated, next_obs = random_transitions(env, jax.random.key(0))
+    if transitions is None:
+        transitions = random_transitions(env, jax.random.key(0))
+    state, next_state, terminated, next_obs = transitions
     one = jax.tree.map(lambda x: x[0], (state, next_state, terminated))
     try:
         shape = jax.eval_shape(lambda s, n, t: heuristic.term(params, s, n, t), *one)

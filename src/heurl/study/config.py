@@ -14,12 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import jax
+
 from heurl import envs
 from heurl.algos.registry import algorithm
 from heurl.envs.observed import ObservedEnv
 from heurl.envs.protocol_check import check_environment
 from heurl.errors import ConfigError, shown
-from heurl.heuristics.checks import check_heuristic
+from heurl.heuristics.checks import check_heuristic, random_transitions
 from heurl.heuristics.registry import HEURISTICS, parse_heuristic
 from heurl.hyperparameters import param
 from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
@@ -206,6 +208,7 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
     evaluation = parse_dataclass(EvaluationSpec, data.get("evaluation"), "evaluation")
     algorithms = _parse_algorithms(data["algorithms"], evaluation, folder)
     tasks = _parse_tasks(data, folder)
+    sampled = {}  # (task index, observed) -> its built environment and random transitions
     for t, task in enumerate(tasks):
         where = f"tasks[{t}]" if "tasks" in data else ""
         built_env = task.env.build()  # validates the map and options now, not in a worker later
@@ -214,7 +217,9 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
         heuristic = heuristic_for(task.heuristic, built_env, task.env, heuristic_where)
         if getattr(task.heuristic, "user_code", False):
             user_file = str(task.heuristic.path(folder)) if hasattr(task.heuristic, "path") else None
-            check_heuristic(heuristic, built_env, heuristic_where, user_file)
+            transitions = random_transitions(built_env, jax.random.key(0))
+            sampled[t, task.env.observed] = built_env, transitions  # for the assessed heuristics' checks
+            check_heuristic(heuristic, built_env, heuristic_where, user_file, transitions)
         episode_limit = getattr(built_env, "max_episode_steps", None)
         for i, entry in enumerate(algorithms):
             if algorithm(entry.name).needs_discrete_observations and not isinstance(
@@ -237,7 +242,8 @@ def parse_study(data: Any, folder: str | None = None) -> StudyConfig:
             if key not in known:
                 raise ConfigError(f"{where}.hyperparameters.{key}", "no algorithm of the study has it",
                                   suggest(key, known))
-    assess = parse_assess(data["assess"], tasks, algorithms, corruption, folder) if "assess" in data else None
+    assess = (parse_assess(data["assess"], tasks, algorithms, corruption, folder, sampled) if "assess" in data
+              else None)
     n_conditions = (len(corruption.error_rates) * len(corruption.noise_rates) * len(corruption.noise_scales)
                     + corruption.no_heuristic_baseline + (len(assess.heuristics) if assess else 0))
     limits.check_plan_size(limits.planned_runs(len(tasks), [limits.sweep_points(e.sweep) for e in algorithms],
@@ -264,9 +270,10 @@ STUDY_LABEL = "study"  # the study's own heuristic in the assessment's rows
 
 
 def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmEntry, ...],
-                 corruption: CorruptionSpec, folder: str | None = None) -> AssessSpec:
+                 corruption: CorruptionSpec, folder: str | None = None, sampled: dict | None = None) -> AssessSpec:
     """The ``assess:`` section, checked against the study: labels clash with nothing, every heuristic
-    builds on every task, and the reference is one the task can give."""
+    builds on every task, and the reference is one the task can give. ``sampled``: (task index,
+    observed) -> (environment, random transitions) already made, shared by the heuristics' checks."""
     from heurl.study.plan import Condition, conditions_of
 
     if not isinstance(data, dict):
@@ -302,7 +309,7 @@ def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmE
     taken.update({c.label: "a condition label" for c in conditions_of(corruption)})
     taken[Condition(True).label] = "a condition label"
     taken[STUDY_LABEL] = "the label of the study's own heuristic"
-    assessed = []
+    assessed, sampled = [], dict(sampled or {})
     for i, item in enumerate(items):
         where = f"assess.heuristics[{i}]"
         if not isinstance(item, dict):
@@ -316,13 +323,19 @@ def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmE
             raise ConfigError(f"{where}.label", f"{label!r} is {taken[label]}", "give the heuristic its own label")
         taken[label] = "the label of an earlier assessed heuristic"
         heuristic = _parse_heuristic(item["heuristic"], f"{where}.heuristic", folder)
-        for task in tasks:
-            env_spec = dataclasses.replace(task.env, observed=getattr(heuristic, "needs_observations", False))
-            env = env_spec.build()
+        for t, task in enumerate(tasks):
+            observed = getattr(heuristic, "needs_observations", False)
+            env_spec = dataclasses.replace(task.env, observed=observed)
+            if (t, observed) not in sampled:
+                sampled[t, observed] = env_spec.build(), None
+            env, transitions = sampled[t, observed]
             built = heuristic_for(heuristic, env, env_spec, f"{where}.heuristic")
             if getattr(heuristic, "user_code", False):
+                if transitions is None:  # sampled once per environment: on a host environment it is slow
+                    transitions = random_transitions(env, jax.random.key(0))
+                    sampled[t, observed] = env, transitions
                 user_file = str(heuristic.path(folder)) if hasattr(heuristic, "path") else None
-                check_heuristic(built, env, f"{where}.heuristic", user_file)
+                check_heuristic(built, env, f"{where}.heuristic", user_file, transitions)
         assessed.append(AssessedHeuristic(label, heuristic))
     if reference.name == "optimal":
         from heurl.assess.transitions import transition_model

@@ -1,0 +1,50 @@
+# Mistake: row and column swapped. The hole-aware distance table is right, but it is looked up as
+# table[col][row]: the holes (and the detours around them) are mirrored across the diagonal.
+from collections import deque
+
+import jax.numpy as jnp
+
+MAP = [
+    "FSFFFFHFFHFFHF",
+    "FFFFFFFFHFFHFF",
+    "FFFFFFFHFFHFFH",
+    "FFFFFFFFFHFFHF",
+    "FFFFFFFFFFFHFF",
+    "FFFFFFFFFFHFFH",
+    "FFFFFFFFFFFFHF",
+    "FFHFFFFFFFFFFF",
+    "FFFFHFFFFFFFFH",
+    "FFFHFFFFFFFFFF",
+    "FFHFFHFFFFFFFF",
+    "FFFFHFFHFFFFFF",
+    "FFFFFFFFFFFFFF",
+    "FFFFFFFFFFFFFG",
+]
+N = len(MAP)
+
+
+def _moves_to_goal():
+    far = 4 * N  # holes and cells cut off from the goal
+    dist = [[far] * N for _ in range(N)]
+    dist[N - 1][N - 1] = 0
+    queue = deque([(N - 1, N - 1)])
+    while queue:
+        r, c = queue.popleft()
+        for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            nr, nc = r + dr, c + dc
+            if 0 <= nr < N and 0 <= nc < N and MAP[nr][nc] != "H" and dist[nr][nc] == far:
+                dist[nr][nc] = dist[r][c] + 1
+                queue.append((nr, nc))
+    return jnp.array(dist, dtype=jnp.float32).reshape(-1)
+
+
+DISTANCE = _moves_to_goal()
+
+
+TABLE = DISTANCE.reshape(N, N)
+
+
+def potential(obs):
+    """Higher closer to the goal, counting the detours around holes."""
+    row, col = obs // N, obs % N
+    return -TABLE[col, row]  # should be TABLE[row, col]
