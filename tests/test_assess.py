@@ -359,3 +359,39 @@ def test_a_learned_reference_without_stored_runs_of_its_label_is_refused(tmp_pat
     assert not csv_file.exists()
     assert main(["heuristic", "assess", str(tmp_path / "s.yaml")]) == 2  # and no --out at all
     assert capsys.readouterr().err.startswith("heurl: error: assess.reference: ")
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).parents[1] / "examples" / "llm_heuristics"
+
+
+def test_the_language_model_heuristics_land_where_their_mistakes_put_them():
+    import heurl
+
+    fl = heurl.assess(EXAMPLES / "frozen_lake_b.yaml").set_index("label")
+    assert len(fl.loc[fl.index != "study"]) == 8
+    # minus the moves to the goal around the holes ranks every pair as V* = g^(moves - 1) does
+    assert fl.loc["correct", "disagreement"] == 0.0 and fl.loc["correct", "rank_correlation"] == 1.0
+    assert fl.loc["sign error", "disagreement"] > 0.5 > fl.loc["ignores holes", "disagreement"] > 0.0
+    assert fl.loc["centre bonus", "silent"] > 0.9  # a bonus on one cell says nothing about almost every pair
+    taxi = heurl.assess(EXAMPLES / "taxi.yaml").set_index("label")
+    own = taxi.loc["study"].set_index("error_rate")
+    assert own.disagreement.is_monotonic_increasing  # sign flips only add disagreement
+    # gamma_shape scales Phi(s'_a) - Phi(s'_b) of an uncorrupted pair: the ranking cannot see it
+    assert taxi.loc["correct, gamma_shape 1", "disagreement"] == own.loc[0.0, "disagreement"]
+    assert taxi.loc["sign error", "disagreement"] > taxi.loc["ignores walls", "disagreement"] > own.loc[
+        0.0, "disagreement"]
+
+
+def test_predictiveness_is_spearmans_rho_over_the_assessed_heuristics():
+    import pandas as pd
+
+    from heurl.assess.calibration import predictiveness
+
+    frame = pd.DataFrame({"label": ["study", "a", "b", "c", "d"], "disagreement": [0.5, 0.1, 0.2, 0.3, 0.4],
+                          "silent": [0.0, 0.4, 0.1, 0.3, 0.2], "measured_success_Q": [0.0, 1.0, 0.8, 0.5, 0.1]})
+    rows = predictiveness(frame).set_index("measure")
+    # success falls as disagreement rises, in every resample too (ties in x come with ties in y)
+    assert (rows.loc["disagreement", "rho"], rows.loc["disagreement", "rho_low"]) == (-1.0, -1.0)
+    # silent ranks [4, 1, 3, 2] against success ranks [4, 3, 2, 1]: d = [0, -2, 1, 1], rho = 1 - 6 * 6 / 60
+    assert rows.loc["silent", "rho"] == pytest.approx(0.4)
+    assert rows.loc["disagreement", "heuristics"] == 4  # the study's own row is not an assessed heuristic

@@ -183,12 +183,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def _assess_command(args) -> None:
     """``heurl heuristic assess``: the table printed, and written to ``--csv`` once it is complete."""
+    import pandas
+
     from heurl.assess.assess import assess
     from heurl.study.atomic import atomic_write_text
     from heurl.study.config import load_study
 
     table = assess(load_study(args.study), args.out)
-    with __import__("pandas").option_context("display.width", 200, "display.max_columns", None):
+    with pandas.option_context("display.width", 200, "display.max_columns", None):
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     if args.csv:
         atomic_write_text(args.csv, table.to_csv(index=False))

@@ -12,7 +12,7 @@ from heurl.analysis.results import StudyResults
 from heurl.errors import ConfigError
 from heurl.parsing import suggest
 from heurl.study.config import TaskSpec, heuristic_for
-from heurl.study.plan import RunSpec
+from heurl.study.plan import RunSpec, task_of_condition
 from heurl.study.policies import load_policy
 from heurl.study.store import RunResult
 
@@ -38,7 +38,8 @@ class StoredRun:
                               if not matches else "give more of the run id")
         spec = matches[0]
         result = results.stored[spec.run_id]
-        return cls(spec, results.task(spec.task), result, load_policy(directory, result.record, "RUN"))
+        task = task_of_condition(results.task(spec.task), results.study, spec.condition)  # an assessed heuristic
+        return cls(spec, task, result, load_policy(directory, result.record, "RUN"))
 
     def kept(self, which: str) -> dict:
         """The stored ``final`` or ``best`` policy: ``params`` and ``x``."""

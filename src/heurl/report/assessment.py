@@ -103,4 +103,18 @@ def assessment_section(results: StudyResults, directory: Path) -> list[str]:
             cells.append(r.get("predicted_best", "") or "-")
             lines.append("| " + " | ".join(cells) + " |")
         parts += lines + [""]
-    return parts + ["The table is also in `assessment.csv`.", ""]
+    parts += ["The table is also in `assessment.csv`.", ""]
+    from heurl.assess.calibration import predictiveness
+
+    calibration = predictiveness(frame, results.study.analysis.confidence)
+    if len(calibration):
+        parts += ["How well each measure predicts the measured success over the assessed heuristics: Spearman's "
+                  "rho with a bootstrap interval over the heuristics (negative: more of the measure, less "
+                  "success).", ""]
+        lines = ["| algorithm | measure | rho | interval | heuristics |", "|---|---|---|---|---|"]
+        for _, r in calibration.iterrows():
+            rho = "-" if not np.isfinite(r.rho) else f"{r.rho:.2f}"
+            interval = "-" if not np.isfinite(r.rho_low) else f"[{r.rho_low:.2f}, {r.rho_high:.2f}]"
+            lines.append(f"| {r.algorithm} | {r.measure} | {rho} | {interval} | {r.heuristics} |")
+        parts += lines + [""]
+    return parts
