@@ -2,8 +2,6 @@
 Gymnasium, the CSV, bad input, and run ids that an ``assess:`` section leaves alone (docs/assess.md)."""
 
 import csv
-import subprocess
-import sys
 
 import gymnasium
 import jax
@@ -82,7 +80,8 @@ def test_lake_values_and_a_heuristic_that_ignores_the_hole():
     for cell, d in moves.items():
         assert reference.values[cell] == pytest.approx(GAMMA ** (d - 1), abs=1e-10)
     r = row(assess(config))
-    # By hand: Phi = row + col, F = 0.99 Phi(s') - Phi(s), a bump stays put, the hole (Phi 2) ends the episode.
+    # By hand: Phi = row + col, F = 0.99 Phi(s') - Phi(s), a bump stays put, the hole (Phi 2) ends the
+    # episode.
     # state 0: Q down = right = g^3 > left = up (stay) = g^4; F .99, .99 vs 0: 4 pairs, all agree.
     # state 1: Q right g^2 > up (stay) g^3 > left g^4 > down (hole) 0; F right .98, up -.01, left -1,
     #   down .98: (right, down) tie, (up, down) and (left, down) against, 3 agree: 6 pairs.
@@ -127,9 +126,10 @@ def test_sign_flips_match_sampling_with_the_real_corruption_and_environment():
         for a in range(4):
             for b in range(4):
                 if q[a] - q[b] > 1e-9:
-                    ta = np.asarray(sample(jax.random.split(jax.random.key(10 * cell + a), n), cell, a), float)
-                    tb = np.asarray(sample(jax.random.split(jax.random.key(1000 + 10 * cell + b), n), cell, b),
-                                    float)
+                    keys_a = jax.random.split(jax.random.key(10 * cell + a), n)
+                    keys_b = jax.random.split(jax.random.key(1000 + 10 * cell + b), n)
+                    ta = np.asarray(sample(keys_a, cell, a), float)
+                    tb = np.asarray(sample(keys_b, cell, b), float)
                     against.append(np.mean(ta < tb - 1e-9))
     sampled = float(np.mean(against))
     exact = row(assess(config), error_rate=e).disagreement
@@ -188,7 +188,8 @@ GOOD = {"label": "good", "heuristic": table([1, 2, 3, 4])}
 WRONG = {"label": "wrong goal", "heuristic": table([0, 2, 1, 0])}
 
 
-def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics(tmp_path, monkeypatch, capsys):
+def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics(tmp_path, monkeypatch,
+                                                                                  capsys):
     from heurl.analysis.results import StudyResults
     from heurl.cli import main
     from heurl.study.run import run_study
@@ -198,7 +199,8 @@ def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics
     heuristic = {"name": "path_potential", "path": [[0, 0], [0, 1], [0, 2], [0, 3]]}
     plain = parse_study(study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True))
     first = run_study(plain, tmp_path, workers=1, progress=False)
-    two = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True, assess={"heuristics": [GOOD, WRONG]})
+    two = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True,
+                     assess={"heuristics": [GOOD, WRONG]})
     before = {r.run_id for r in plan_runs(plain)}
     after = {r.run_id: r for r in plan_runs(parse_study(two))}
     assert before <= set(after)
@@ -210,7 +212,8 @@ def test_an_assess_section_keeps_every_stored_run_and_trains_only_its_heuristics
     results.study, results.planned = parse_study(two), list(after.values())
     assert {r.run_id for r in results.planned if r.run_id not in results.stored} == {r.run_id for r in new}
 
-    one = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True, assess={"heuristics": [GOOD]})
+    one = study_data(CORRIDOR, heuristic, error_rates=(0.0, 0.5), baseline=True,
+                     assess={"heuristics": [GOOD]})
     second = run_study(parse_study(one), tmp_path, workers=1, progress=False)
     assert (second.trained, second.already_stored) == (len(plain.seeds), first.trained)
 
@@ -264,7 +267,8 @@ def refused(tmp_path, capsys, data, command=("heuristic", "assess"), files=None)
 @pytest.mark.parametrize("heuristics, field, words", [
     ([{"label": "Q", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "algorithm label"),
     ([{"label": "e=0", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "condition label"),
-    ([{"label": "no heuristic", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "condition"),
+    ([{"label": "no heuristic", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label",
+     "condition"),
     ([{"label": "study", "heuristic": table([0, 1, 2, 3])}], "assess.heuristics[0].label", "study's own"),
     ([GOOD, {"label": "good", "heuristic": table([1, 1, 1, 1])}], "assess.heuristics[1].label", "earlier"),
     ([{"label": "short", "heuristic": table([0, 1, 2])}], "assess.heuristics[0].heuristic.values", "4 obs"),
@@ -287,7 +291,8 @@ def test_a_heuristic_that_reads_observations_the_task_lacks_is_refused(tmp_path,
 def test_an_optimal_reference_without_a_model_names_the_task_and_the_learned_way(tmp_path, capsys):
     data = study_data({"name": "gymnasium", "id": "CartPole-v1", "success": {"return_at_least": 100}},
                       {"name": "none"}, assess={"reference": {"name": "optimal"}})
-    data["algorithms"] = [{"name": "dqn", "label": "DQN", "hyperparameters": {"episodes": 10, "eval_every": 10}}]
+    data["algorithms"] = [{"name": "dqn", "label": "DQN",
+                           "hyperparameters": {"episodes": 10, "eval_every": 10}}]
     line = refused(tmp_path, capsys, data)
     assert line.startswith("heurl: error: assess.reference.name: task 'CartPole-v1' ") and "learned" in line
 
@@ -388,7 +393,8 @@ def test_predictiveness_is_spearmans_rho_over_the_assessed_heuristics():
     from heurl.assess.calibration import predictiveness
 
     frame = pd.DataFrame({"label": ["study", "a", "b", "c", "d"], "disagreement": [0.5, 0.1, 0.2, 0.3, 0.4],
-                          "silent": [0.0, 0.4, 0.1, 0.3, 0.2], "measured_success_Q": [0.0, 1.0, 0.8, 0.5, 0.1]})
+                          "silent": [0.0, 0.4, 0.1, 0.3, 0.2],
+                          "measured_success_Q": [0.0, 1.0, 0.8, 0.5, 0.1]})
     rows = predictiveness(frame).set_index("measure")
     # success falls as disagreement rises, in every resample too (ties in x come with ties in y)
     assert (rows.loc["disagreement", "rho"], rows.loc["disagreement", "rho_low"]) == (-1.0, -1.0)

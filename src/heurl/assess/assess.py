@@ -7,7 +7,6 @@ error rates (``error_rate``), then each heuristic of the study's ``assess.heuris
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +17,6 @@ from heurl.assess.placement import measured_success, predicted_success, toleranc
 from heurl.assess.reference import optimal_reference
 from heurl.assess.terms import model_terms
 from heurl.assess.transitions import transition_model
-from heurl.errors import ConfigError
 from heurl.study.config import STUDY_LABEL, AssessSpec, StudyConfig, TaskSpec, heuristic_for, load_study
 from heurl.study.plan import Condition, assessed_conditions, conditions, heuristic_params, task_of_condition
 
@@ -98,7 +96,8 @@ def _placement(study: StudyConfig, rows: list[Assessed], out: str | Path) -> lis
               if r.task == row.task and not r.condition.assessed}
         columns, best = {}, []
         for curve in tolerance_curves(results, row.task, at):
-            p = predicted_success(curve, row.measures.disagreement, analysis.bootstrap_reps, analysis.confidence)
+            p = predicted_success(curve, row.measures.disagreement, analysis.bootstrap_reps,
+                                  analysis.confidence)
             columns.update({f"predicted_success_{curve.algorithm}": p.value,
                             f"predicted_success_{curve.algorithm}_low": p.low,
                             f"predicted_success_{curve.algorithm}_high": p.high})

@@ -95,8 +95,9 @@ def experiences(env, states, obs, outcomes: int, box_actions: int, key: jax.Arra
     from heurl.envs.gymnasium_env import GymnasiumEnv
 
     if isinstance(getattr(env, "env", env), GymnasiumEnv):
-        raise ConfigError("assess.reference.name", "a learned reference steps each drawn state again, which a "
-                          "Gymnasium environment on the host cannot", "use a JAX environment, or name: optimal")
+        raise ConfigError("assess.reference.name", "a learned reference steps each drawn state again, "
+                          "which a Gymnasium environment on the host cannot",
+                          "use a JAX environment, or name: optimal")
     count = len(obs)
     action_key, step_key = jax.random.split(key)
     actions = _actions(env.action_space, count, action_key, box_actions)
@@ -195,7 +196,8 @@ def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
             and r.condition == Condition(False) and r.run_id in results.stored]
     if not runs:
         raise ConfigError("assess.reference.from", f"{out} holds no runs of {label!r} without heuristic on "
-                          f"{task.name!r}", "train them first (heurl study run), or name a label that has them")
+                          f"{task.name!r}",
+                          "train them first (heurl study run), or name a label that has them")
     values, policies = [], []
     for spec in runs:
         stored = StoredRun.load(out, spec.run_id)

@@ -46,7 +46,8 @@ class Measures:
     states: int  # states with a counted pair
 
 
-def order_probabilities(received: np.ndarray, prob: np.ndarray, error_rate: float = 0.0) -> OrderProbabilities:
+def order_probabilities(received: np.ndarray, prob: np.ndarray,
+                        error_rate: float = 0.0) -> OrderProbabilities:
     """From ``received`` and ``prob`` shaped [N, A, K] (terms and probabilities of each outcome)."""
     n, actions, _ = received.shape
     below = np.zeros((n, actions, actions))

@@ -46,7 +46,8 @@ def run_successes(results: StudyResults, success: np.ndarray) -> np.ndarray:
     return (run_scores(success, spec).final >= spec.run_success).astype(float)
 
 
-def tolerance_curves(results: StudyResults, task: str, disagreement_at: dict[float, float]) -> list[ToleranceCurve]:
+def tolerance_curves(results: StudyResults, task: str,
+                     disagreement_at: dict[float, float]) -> list[ToleranceCurve]:
     """Each algorithm's curve from its stored noise-free conditions; ``disagreement_at[e]`` is the study
     heuristic's disagreement at error rate e. Conditions of equal disagreement are pooled into one point."""
     curves = []

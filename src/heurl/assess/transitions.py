@@ -118,7 +118,8 @@ def transition_model(env, task: str, field: str = "assess.reference.name") -> Ta
     inner = getattr(env, "env", env)  # an ObservedEnv's wrapped environment
     no_model = ConfigError(field, f"task {task!r} has no transition model heurl can read (heurl's "
                            "FrozenLake, Gymnasium's env.unwrapped.P, or the env's transition_model())",
-                           "use reference: {name: learned, from: LABEL}, LABEL an algorithm of a stored study")
+                           "use reference: {name: learned, from: LABEL}, "
+                           "LABEL an algorithm of a stored study")
     for space in (inner.observation_space, inner.action_space):
         if not isinstance(space, Discrete):
             raise no_model

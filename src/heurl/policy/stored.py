@@ -38,7 +38,8 @@ class StoredRun:
                               if not matches else "give more of the run id")
         spec = matches[0]
         result = results.stored[spec.run_id]
-        task = task_of_condition(results.task(spec.task), results.study, spec.condition)  # an assessed heuristic
+        # an assessed heuristic's run trains with that heuristic in place of the task's own
+        task = task_of_condition(results.task(spec.task), results.study, spec.condition)
         return cls(spec, task, result, load_policy(directory, result.record, "RUN"))
 
     def kept(self, which: str) -> dict:

@@ -108,9 +108,9 @@ def assessment_section(results: StudyResults, directory: Path) -> list[str]:
 
     calibration = predictiveness(frame, results.study.analysis.confidence)
     if len(calibration):
-        parts += ["How well each measure predicts the measured success over the assessed heuristics: Spearman's "
-                  "rho with a bootstrap interval over the heuristics (negative: more of the measure, less "
-                  "success).", ""]
+        parts += ["How well each measure predicts the measured success over the assessed heuristics: "
+                  "Spearman's rho with a bootstrap interval over the heuristics (negative: more of the "
+                  "measure, less success).", ""]
         lines = ["| algorithm | measure | rho | interval | heuristics |", "|---|---|---|---|---|"]
         for _, r in calibration.iterrows():
             rho = "-" if not np.isfinite(r.rho) else f"{r.rho:.2f}"

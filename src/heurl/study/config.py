@@ -270,7 +270,8 @@ STUDY_LABEL = "study"  # the study's own heuristic in the assessment's rows
 
 
 def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmEntry, ...],
-                 corruption: CorruptionSpec, folder: str | None = None, sampled: dict | None = None) -> AssessSpec:
+                 corruption: CorruptionSpec, folder: str | None = None,
+                 sampled: dict | None = None) -> AssessSpec:
     """The ``assess:`` section, checked against the study: labels clash with nothing, every heuristic
     builds on every task, and the reference is one the task can give. ``sampled``: (task index,
     observed) -> (environment, random transitions) already made, shared by the heuristics' checks."""
@@ -294,9 +295,11 @@ def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmE
     if reference.name == "learned":
         if reference.label is None:
             raise ConfigError("assess.reference.from", "is required for a learned reference",
-                              f"name the algorithm label whose runs without heuristic give V: {', '.join(labels)}")
+                              "name the algorithm label whose runs without heuristic give V: "
+                              + ", ".join(labels))
         if reference.label not in labels:
-            raise ConfigError("assess.reference.from", f"{reference.label!r} is no algorithm label of the study",
+            raise ConfigError("assess.reference.from",
+                              f"{reference.label!r} is no algorithm label of the study",
                               suggest(reference.label, labels))
         if not corruption.no_heuristic_baseline:
             raise ConfigError("assess.reference.from", "the study trains no runs without heuristic",
@@ -304,7 +307,8 @@ def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmE
     items = data.get("heuristics") or []
     if not isinstance(items, list):
         raise ConfigError("assess.heuristics", f"expected a list, got {shown(items)}",
-                          "e.g. - {label: mine, heuristic: {name: python, file: mine.py, function: potential}}")
+                          "e.g. - {label: mine, heuristic: {name: python, file: mine.py, "
+                          "function: potential}}")
     taken = {label: "an algorithm label" for label in labels}
     taken.update({c.label: "a condition label" for c in conditions_of(corruption)})
     taken[Condition(True).label] = "a condition label"
@@ -317,10 +321,12 @@ def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmE
         check_keys(item, {"label", "heuristic"}, where)
         for key in ("label", "heuristic"):
             if key not in item:
-                raise ConfigError(f"{where}.{key}", "is required", "give each heuristic a label and a heuristic")
+                raise ConfigError(f"{where}.{key}", "is required",
+                                  "give each heuristic a label and a heuristic")
         label = _parse_name(item["label"], f"{where}.label")
         if label in taken:
-            raise ConfigError(f"{where}.label", f"{label!r} is {taken[label]}", "give the heuristic its own label")
+            raise ConfigError(f"{where}.label", f"{label!r} is {taken[label]}",
+                              "give the heuristic its own label")
         taken[label] = "the label of an earlier assessed heuristic"
         heuristic = _parse_heuristic(item["heuristic"], f"{where}.heuristic", folder)
         for t, task in enumerate(tasks):
