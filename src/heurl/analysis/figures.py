@@ -73,7 +73,7 @@ def algorithm_curves(results: StudyResults, out_dir: Path, task: str, metric: st
     """Per algorithm label, one figure with a line per condition (mean across seeds, 1st-9th decile
     band): how far that algorithm tolerates the heuristic as its errors grow."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    prefix = f"{slug(task)}_" if len(results.tasks) > 1 else ""
+    prefix, labels = task_prefix(results, task), unique_slugs(results.labels)
     cmap = plt.get_cmap("viridis")
     corrupted = [c for c in results.conditions if c.uses_heuristic]
     paths = {}
@@ -91,10 +91,7 @@ def algorithm_curves(results: StudyResults, out_dir: Path, task: str, metric: st
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        path = out_dir / f"{prefix}by_algorithm_{metric.split('/')[-1]}_{slug(label)}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths[label] = path
+        paths[label] = saved(fig, out_dir / f"{prefix}by_algorithm_{metric.split('/')[-1]}_{labels[label]}.png")
     return paths
 
 

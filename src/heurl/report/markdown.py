@@ -19,6 +19,7 @@ from heurl.analysis.tolerance import (ThresholdOrder, Thresholds, ToleranceRow, 
                                       tolerance_table)
 from heurl.analysis.trajectories import trajectory_figures
 from heurl.heuristics.route import recommends_route
+from heurl.report.assessment import assessment_section
 from heurl.report.policies import policy_section
 from heurl.study.config import heuristic_for
 from heurl.study.store import ResultStore
@@ -328,6 +329,7 @@ def write_report(directory: str | Path, code: str | None = None) -> Path:
     parts += _suite_section(results, directory)
     for task in results.tasks:
         parts += _task_section(results, task, rows, measured, directory)
+    parts += assessment_section(results, directory)
     parts += ["", "The tolerance table is also in `tolerance.csv` (and with every statistic in "
               "`tolerance_details.csv`).", "", "---", f"Made by `heurl study report {directory}`.", ""]
     return store.write_text("report.md", "\n".join(parts))

@@ -14,13 +14,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import jax
+
 from heurl import envs
 from heurl.algos.registry import algorithm
 from heurl.arguments import address
 from heurl.envs.observed import ObservedEnv
 from heurl.envs.protocol_check import check_environment
 from heurl.errors import ConfigError, shown
-from heurl.heuristics.checks import check_heuristic
+from heurl.heuristics.checks import check_heuristic, random_transitions
 from heurl.heuristics.registry import HEURISTICS, parse_heuristic
 from heurl.hyperparameters import param
 from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
@@ -124,6 +126,33 @@ class TaskSpec:
 
 
 @dataclass(frozen=True)
+class ReferenceSpec:
+    """What "right" is for ``heurl heuristic assess`` (heurl.assess, docs/assess.md)."""
+
+    name: Literal["optimal", "learned"] = "optimal"  # optimal: V* of the task's model; learned: stored runs
+    gamma: float = param(0.99, within=(0.0, 1.0))  # below 1: value iteration converges
+    label: str | None = None  # learned: the algorithm label whose no-heuristic runs give V (written ``from``)
+    states: int = param(512, within=(2, None))  # learned: states drawn from the reference policy's episodes
+    outcomes: int = param(4, within=(1, None))  # learned: experiences of each action from each drawn state
+    box_actions: int = param(8, within=(2, None))  # learned, Box actions: uniform draws per drawn state
+
+
+@dataclass(frozen=True)
+class AssessedHeuristic:
+    label: str
+    heuristic: Any  # any heuristic heurl accepts, parsed as the study's own
+
+
+@dataclass(frozen=True)
+class AssessSpec:
+    """``assess:``: the reference, and heuristics to place on the tolerance curves and train as extra
+    conditions of every algorithm (no corruption, the study's seeds)."""
+
+    reference: ReferenceSpec = ReferenceSpec()
+    heuristics: tuple[AssessedHeuristic, ...] = ()
+
+
+@dataclass(frozen=True)
 class StudyConfig:
     name: str
     tasks: tuple[TaskSpec, ...]
@@ -136,13 +165,14 @@ class StudyConfig:
     description: str = ""
     source: dict = field(default_factory=dict, compare=False)  # the file as written, for the record
     folder: str | None = field(default=None, compare=False)  # the study file's, where its own code is
+    assess: AssessSpec | None = None  # the ``assess:`` section; None: the file has none
 
     def digest(self) -> str:
         return hashlib.sha256(json.dumps(self.source, sort_keys=True).encode()).hexdigest()[:16]
 
 
 TOP_LEVEL = {"name", "description", "env", "heuristic", "tasks", "corruption", "algorithms", "seeds",
-             "evaluation", "analysis", "execution"}
+             "evaluation", "analysis", "execution", "assess"}
 TASK_KEYS = {"name", "env", "heuristic", "hyperparameters"}
 
 
@@ -182,6 +212,7 @@ def parse_study(data: Any, folder: str | None = None, check_user_code: bool = Tr
     evaluation = parse_dataclass(EvaluationSpec, data.get("evaluation"), "evaluation")
     algorithms = _parse_algorithms(data["algorithms"], evaluation, folder)
     tasks = _parse_tasks(data, folder)
+    sampled = {}  # (task index, observed) -> its built environment and random transitions
     for t, task in enumerate(tasks):
         where = f"tasks[{t}]" if "tasks" in data else ""
         built_env = task.env.build()  # validates the map and options now, not in a worker later
@@ -190,7 +221,9 @@ def parse_study(data: Any, folder: str | None = None, check_user_code: bool = Tr
         heuristic = heuristic_for(task.heuristic, built_env, task.env, heuristic_where)
         if check_user_code and getattr(task.heuristic, "user_code", False):
             user_file = str(task.heuristic.path(folder)) if hasattr(task.heuristic, "path") else None
-            check_heuristic(heuristic, built_env, heuristic_where, user_file)
+            transitions = random_transitions(built_env, jax.random.key(0))
+            sampled[t, task.env.observed] = built_env, transitions  # for the assessed heuristics' checks
+            check_heuristic(heuristic, built_env, heuristic_where, user_file, transitions)
         episode_limit = getattr(built_env, "max_episode_steps", None)
         for i, entry in enumerate(algorithms):
             if algorithm(entry.name).needs_discrete_observations and not isinstance(
@@ -213,8 +246,10 @@ def parse_study(data: Any, folder: str | None = None, check_user_code: bool = Tr
             if key not in known:
                 raise ConfigError(f"{where}.hyperparameters.{key}", "no algorithm of the study has it",
                                   suggest(key, known))
+    assess = (parse_assess(data["assess"], tasks, algorithms, corruption, folder, sampled) if "assess" in data
+              else None)
     n_conditions = (len(corruption.error_rates) * len(corruption.noise_rates) * len(corruption.noise_scales)
-                    + corruption.no_heuristic_baseline)
+                    + corruption.no_heuristic_baseline + (len(assess.heuristics) if assess else 0))
     limits.check_plan_size(limits.planned_runs(len(tasks), [limits.sweep_points(e.sweep) for e in algorithms],
                                                n_conditions, len(seeds)))
     return StudyConfig(
@@ -229,7 +264,95 @@ def parse_study(data: Any, folder: str | None = None, check_user_code: bool = Tr
         execution=_execution(data.get("execution")),
         source=data,
         folder=folder,
+        assess=assess,
     )
+
+
+ASSESS_KEYS = {"reference", "heuristics"}
+REFERENCE_KEYS = {"name", "gamma", "from", "states", "outcomes", "box_actions"}
+STUDY_LABEL = "study"  # the study's own heuristic in the assessment's rows
+
+
+def parse_assess(data, tasks: tuple[TaskSpec, ...], algorithms: tuple[AlgorithmEntry, ...],
+                 corruption: CorruptionSpec, folder: str | None = None,
+                 sampled: dict | None = None) -> AssessSpec:
+    """The ``assess:`` section, checked against the study: labels clash with nothing, every heuristic
+    builds on every task, and the reference is one the task can give. ``sampled``: (task index,
+    observed) -> (environment, random transitions) already made, shared by the heuristics' checks."""
+    from heurl.study.plan import Condition, conditions_of
+
+    if not isinstance(data, dict):
+        raise ConfigError("assess", f"expected a mapping with reference and heuristics, got {shown(data)}",
+                          "e.g. assess: {reference: {name: optimal}, heuristics: [...]}")
+    check_keys(data, ASSESS_KEYS, "assess")
+    reference = data.get("reference") or {}
+    if not isinstance(reference, dict):
+        raise ConfigError("assess.reference", f"expected a mapping, got {shown(reference)}",
+                          "e.g. {name: optimal, gamma: 0.99}")
+    check_keys(reference, REFERENCE_KEYS, "assess.reference")
+    renamed = {("label" if k == "from" else k): v for k, v in reference.items()}
+    reference = parse_dataclass(ReferenceSpec, renamed, "assess.reference")
+    if reference.gamma >= 1.0:
+        raise ConfigError("assess.reference.gamma", f"{reference.gamma} is not below 1",
+                          "use a discount below 1, e.g. 0.99")
+    labels = [entry.label for entry in algorithms]
+    if reference.name == "learned":
+        if reference.label is None:
+            raise ConfigError("assess.reference.from", "is required for a learned reference",
+                              "name the algorithm label whose runs without heuristic give V: "
+                              + ", ".join(labels))
+        if reference.label not in labels:
+            raise ConfigError("assess.reference.from",
+                              f"{reference.label!r} is no algorithm label of the study",
+                              suggest(reference.label, labels))
+        if not corruption.no_heuristic_baseline:
+            raise ConfigError("assess.reference.from", "the study trains no runs without heuristic",
+                              "set corruption.no_heuristic_baseline: true")
+    items = data.get("heuristics") or []
+    if not isinstance(items, list):
+        raise ConfigError("assess.heuristics", f"expected a list, got {shown(items)}",
+                          "e.g. - {label: mine, heuristic: {name: python, file: mine.py, "
+                          "function: potential}}")
+    taken = {label: "an algorithm label" for label in labels}
+    taken.update({c.label: "a condition label" for c in conditions_of(corruption)})
+    taken[Condition(True).label] = "a condition label"
+    taken[STUDY_LABEL] = "the label of the study's own heuristic"
+    assessed, sampled = [], dict(sampled or {})
+    for i, item in enumerate(items):
+        where = f"assess.heuristics[{i}]"
+        if not isinstance(item, dict):
+            raise ConfigError(where, f"expected a mapping with label and heuristic, got {shown(item)}")
+        check_keys(item, {"label", "heuristic"}, where)
+        for key in ("label", "heuristic"):
+            if key not in item:
+                raise ConfigError(f"{where}.{key}", "is required",
+                                  "give each heuristic a label and a heuristic")
+        label = _parse_name(item["label"], f"{where}.label")
+        if label in taken:
+            raise ConfigError(f"{where}.label", f"{label!r} is {taken[label]}",
+                              "give the heuristic its own label")
+        taken[label] = "the label of an earlier assessed heuristic"
+        heuristic = _parse_heuristic(item["heuristic"], f"{where}.heuristic", folder)
+        for t, task in enumerate(tasks):
+            observed = getattr(heuristic, "needs_observations", False)
+            env_spec = dataclasses.replace(task.env, observed=observed)
+            if (t, observed) not in sampled:
+                sampled[t, observed] = env_spec.build(), None
+            env, transitions = sampled[t, observed]
+            built = heuristic_for(heuristic, env, env_spec, f"{where}.heuristic")
+            if getattr(heuristic, "user_code", False):
+                if transitions is None:  # sampled once per environment: on a host environment it is slow
+                    transitions = random_transitions(env, jax.random.key(0))
+                    sampled[t, observed] = env, transitions
+                user_file = str(heuristic.path(folder)) if hasattr(heuristic, "path") else None
+                check_heuristic(built, env, f"{where}.heuristic", user_file, transitions)
+        assessed.append(AssessedHeuristic(label, heuristic))
+    if reference.name == "optimal":
+        from heurl.assess.transitions import transition_model
+
+        for task in tasks:
+            transition_model(task.env.build(), task.name)
+    return AssessSpec(reference, tuple(assessed))
 
 
 def _parse_tasks(data: dict, folder: str | None = None) -> tuple[TaskSpec, ...]:
