@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from heurl.study.execute import train_chunk, vmap_width
+from heurl.study.execute import chunk_width, train_chunk
 from heurl.study.plan import plan_chunks
 from heurl.tune.config import load_tune
 from heurl.tune.driver import generation_runs, population
@@ -63,7 +63,7 @@ def main() -> None:
                     for a, t in zip(alone, together))
     result = dict(
         individuals=len(runs), steps_per_run=tune.entry.config.total_timesteps,
-        vmap_width=vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch),
+        vmap_width=chunk_width(chunk),
         vmapped=dict(vmapped, steps_per_s=steps / vmapped["train_s"]),
         one_after_another=dict(sequential, steps_per_s=steps / sequential["train_s"]),
         speedup_wall=sequential["train_s"] / vmapped["train_s"],

@@ -234,3 +234,34 @@ def test_the_fused_autoreset_step_gives_the_generic_one_bit_for_bit():
     assert int(np.sum(fused[3] | fused[4])) >= 4  # episodes ended and restarted on the way
     for a, b in zip(fused, generic):
         np.testing.assert_array_equal(a, b)
+
+
+def test_dqn_runs_on_the_host_train_side_by_side_as_each_trains_alone(tmp_path):
+    """A host task vmaps a chunk's DQN runs (one callback steps all their environments; runs whose block
+    is done sit out through ``hold``); each run's episodes are those it plays alone, in a chunk of one."""
+    from heurl.study.run import run_study
+    from heurl.study.store import ResultStore
+
+    dqn = dict(name="dqn", hyperparameters=dict(episodes=12, buffer_size=100, batch_size=8, learning_starts=20,
+                                                train_frequency=2, target_network_frequency=4,
+                                                exploration_fraction=0.5))
+    # Gymnasium's slippery lake, whose episodes end at different steps in each run (a Taxi episode of a
+    # random policy runs to its time limit in all of them, so no run would ever sit out)
+    env = dict(name="gymnasium", id="FrozenLake-v1", max_episode_steps=25, success={"reward_at_least": 1.0})
+    study = dict(name="lake", env=env,
+                 heuristic=dict(name="none"), corruption=dict(error_rates=[0.0]), algorithms=[dqn], seeds=2,
+                 evaluation=dict(every=6, episodes=2))
+    run_study(parse_study(study), tmp_path / "side", workers=1, progress=False)
+    run_study(parse_study(study), tmp_path / "alone", workers=1, chunk_runs=1, progress=False)
+    side, alone = ResultStore(tmp_path / "side").load(), ResultStore(tmp_path / "alone").load()
+    assert side.keys() == alone.keys() and len(side) == 4  # 2 seeds, with and without the (empty) heuristic
+    assert {r.record["chunk"]["vmap_runs"] for r in side.values()} == {4}
+    assert {r.record["chunk"]["vmap_runs"] for r in alone.values()} == {1}
+    lengths = [side[run_id].arrays["train/length"] for run_id in side]
+    assert any(not np.array_equal(lengths[0], other) for other in lengths[1:])  # the runs differ
+    for run_id in side:
+        for name, array in side[run_id].arrays.items():
+            if array.dtype.kind in "biu" or name in ("train/task_return", "eval/task_return"):
+                np.testing.assert_array_equal(array, alone[run_id].arrays[name], err_msg=name)
+            else:
+                np.testing.assert_allclose(array, alone[run_id].arrays[name], rtol=1e-4, atol=1e-5, err_msg=name)

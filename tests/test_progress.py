@@ -11,7 +11,7 @@ import pytest
 from heurl.algos.registry import ALGORITHMS
 from heurl.study import progress
 from heurl.study.config import heuristic_for, parse_study
-from heurl.study.execute import train_chunk, vmap_width
+from heurl.study.execute import chunk_width, train_chunk
 from heurl.study.plan import plan_chunks, plan_runs
 from heurl.study.progress_bars import StudyProgress
 
@@ -62,7 +62,7 @@ def check_reports_and_bits(name: str):
     assert {chunk_id for chunk_id, _ in reports} == {chunk.chunk_id}
     x = results[0].arrays["eval/x"]
     # one report per group of runs side by side and evaluation, adding up to the steps or episodes trained
-    groups = math.ceil(chunk.batch / vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch))
+    groups = math.ceil(chunk.batch / chunk_width(chunk))
     assert len(reports) == groups * len(x)
     assert sum(amount for _, amount in reports) == pytest.approx(chunk.batch * float(x[-1]))
     for with_bar, without in zip(results, quiet):

@@ -51,7 +51,7 @@ from heurl.algos.discrete_episodes import (POLICY_DRAWS, EpisodeBudget, epsilon_
                                           greedy_action, linear_schedule, play_episode)
 from heurl.algos.replay_buffer import ReplayBuffer, empty_buffer, insert, sample
 from heurl.algos.trained_policy import better_checkpoint, policy_outputs, unevaluated
-from heurl.envs.core import Discrete, Environment
+from heurl.envs.core import Discrete, Environment, step_kept
 from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams, corrupt
 from heurl.heuristics.corruption import corruption_draws
@@ -275,7 +275,8 @@ def env_step(task: Task, config: DQNConfig, params: HeuristicParams, q_params, a
     action = epsilon_greedy_action(policy_draws, task.network.apply(q_params, rollout.obs),
                                    linear_epsilon(config, rollout.episodes))
     # env.step rather than step_autoreset: whether the episode succeeded is in the step's info.
-    next_obs, next_state, reward, terminated, truncated, info = task.env.step(step_key, rollout.env_state, action)
+    next_obs, next_state, reward, terminated, truncated, info = step_kept(task.env, active, step_key,
+                                                                          rollout.env_state, action)
     true_term = task.heuristic.term(params, rollout.env_state, next_state, terminated)
     received, flipped = corrupt(corruption, true_term, params)
     if config.heuristic_at == "collect":

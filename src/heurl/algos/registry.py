@@ -23,6 +23,7 @@ class Algorithm:
     # On a CPU, the runs of a chunk that one program vmaps; the others take turns (lax.map). 0: all.
     # DQN's 90 vmapped runs move 50 MB of networks and Adam moments per update and keep none in
     # cache; one run at a time is 1.8x faster on this project's 2-core CPU (docs/benchmarks.md).
+    # A task stepping on the host vmaps every run whatever this says (execute.vmap_width).
     cpu_vmap_runs: int = 0
 
 

@@ -85,6 +85,11 @@ def factory(name: str, folder: str | None = None):
     return made
 
 
+def steps_on_host(name: str) -> bool:
+    """Whether environment ``name`` steps on the host, through a callback each step (Gymnasium's)."""
+    return name == "gymnasium"
+
+
 def make(name: str, **options) -> Environment:
     """Build the environment registered as ``name`` with its options."""
     return factory(name)(**options)
@@ -92,4 +97,4 @@ def make(name: str, **options) -> Environment:
 
 __all__ = ["AutoResetStep", "BUILTIN_MAPS", "Box", "Discrete", "Environment", "FrozenLake",
            "FrozenLakeMap", "FrozenLakeState", "GymnaxEnv", "builtin_map", "factory", "make", "register",
-           "step_autoreset"]
+           "step_autoreset", "steps_on_host"]

@@ -45,6 +45,10 @@ Optional, and what happens without
 - Visit heatmaps on the map are drawn for heurl's ``FrozenLake`` (from the learners' ``*/visits``
   counts over ``Discrete`` observations); for other tasks the report has tables and learning curves.
 - ``nrow`` and ``ncol``: a ``potential_table`` given as a grid is checked against them.
+- ``hold(state, active) -> state``: for an environment that cannot take a step its caller throws
+  away (one stepping on the host, ``heurl.envs.gymnasium_env``): the state, where ``active`` is
+  False, made one whose step leaves the environment untouched. Learners whose vmapped runs sit out
+  steps (DQN) step through :func:`step_kept`; without ``hold`` a step is pure and nothing is needed.
 """
 
 from __future__ import annotations
@@ -88,6 +92,13 @@ class AutoResetStep(NamedTuple):
     reward: jax.Array
     terminated: jax.Array
     truncated: jax.Array
+
+
+def step_kept(env: Environment, active: jax.Array, key: jax.Array, state: Any, action: jax.Array):
+    """``env.step``, whose result the caller keeps only where ``active``: through the environment's
+    ``hold`` where it has one, so that a step thrown away does not move a host environment."""
+    hold = getattr(type(env), "hold", None)  # on the class, as step_autoreset's: wrappers forward attributes
+    return env.step(key, state if hold is None else env.hold(state, active), action)
 
 
 def step_autoreset(env: Environment, key: jax.Array, state: Any, action: jax.Array) -> AutoResetStep:

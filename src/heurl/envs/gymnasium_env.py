@@ -204,19 +204,58 @@ class GymnasiumEnv:
         obs = jax.pure_callback(self._pool.reset_obs, self._obs_struct(), seed, vmap_method="broadcast_all")
         return obs, GymnasiumState(jnp.int32(-1), seed, jnp.int32(0), jnp.bool_(False), jnp.float32(0.0))
 
-    def _host_action(self, action):
-        if isinstance(self.action_space, Discrete):
-            return jnp.asarray(action, jnp.int32)
-        return jnp.reshape(jnp.asarray(action, jnp.float32), self.action_space.shape)
+    def hold(self, state: GymnasiumState, active: jax.Array) -> GymnasiumState:
+        """``heurl.envs.core.step_kept``: an inactive state steps as a finished one, off the host."""
+        return state.replace(done=state.done | ~active)
+
+    def _host_step(self, state: GymnasiumState, action: jax.Array, new_seed=None):
+        """``HostPool.step`` (with ``new_seed``: ``step_and_reset``) in one callback for the whole batch.
+
+        Each array a callback takes or returns is a transfer of its own (~60 us on a CPU, more than a toy
+        text step), so the integers go packed in one array each way: in, (slot, seed, t, done[, new_seed]
+        [, discrete action]); out, (slot, terminated, truncated, success[, next slot][, discrete obs[,
+        reset obs]]), beside the reward and a Box task's actions and observations as floats.
+        """
+        discrete_obs = isinstance(self.observation_space, Discrete)
+        discrete_action = isinstance(self.action_space, Discrete)
+        resets = new_seed is not None
+        ints = [state.slot, state.seed, state.t, state.done.astype(jnp.int32)] + ([new_seed] if resets else [])
+        action = jnp.asarray(action, jnp.int32 if discrete_action else jnp.float32)
+        if discrete_action:
+            ints.append(action)
+        floats_in = () if discrete_action else (jnp.reshape(action, self.action_space.shape),)
+        n_obs = 2 if resets else 1
+        n_ints = 4 + resets + (n_obs if discrete_obs else 0)
+        shapes = (jax.ShapeDtypeStruct((n_ints,), jnp.int32), jax.ShapeDtypeStruct((), jnp.float32))
+        if not discrete_obs:
+            shapes += (jax.ShapeDtypeStruct((n_obs,) + tuple(self.observation_space.shape), jnp.float32),)
+
+        def host(ints, *floats):
+            ints = np.asarray(ints)  # callbacks get jax Arrays, whose every element access is a slow transfer
+            actions = ints[..., -1] if discrete_action else np.asarray(floats[0])
+            fields = (ints[..., 0], ints[..., 1], ints[..., 2], ints[..., 3].astype(bool), actions)
+            if resets:
+                out = self._pool.step_and_reset(*fields, ints[..., 4])
+                slot, obs, reward, terminated, truncated, success, next_slot, reset_obs = out
+                flags, observations = (slot, terminated, truncated, success, next_slot), (obs, reset_obs)
+            else:
+                slot, obs, reward, terminated, truncated, success = self._pool.step(*fields)
+                flags, observations = (slot, terminated, truncated, success), (obs,)
+            packed = [np.asarray(f, np.int32) for f in flags]
+            if discrete_obs:
+                return np.stack(packed + list(observations), -1), reward
+            return np.stack(packed, -1), reward, np.stack(observations, ints.ndim - 1)
+
+        out_ints, reward, *box_obs = jax.pure_callback(host, shapes, jnp.stack(ints), *floats_in,
+                                                       vmap_method="broadcast_all")
+        flags = (out_ints[0], out_ints[1].astype(bool), out_ints[2].astype(bool), out_ints[3].astype(bool))
+        first_obs = 4 + resets
+        observations = (tuple(out_ints[first_obs:first_obs + n_obs]) if discrete_obs
+                        else tuple(box_obs[0][i] for i in range(n_obs)))
+        return flags, reward, (out_ints[4] if resets else None), observations
 
     def step(self, key: jax.Array, state: GymnasiumState, action: jax.Array):
-        action = self._host_action(action)
-        scalar = lambda dtype: jax.ShapeDtypeStruct((), dtype)  # noqa: E731
-        shapes = (scalar(jnp.int32), self._obs_struct(), scalar(jnp.float32), scalar(jnp.bool_),
-                  scalar(jnp.bool_), scalar(jnp.bool_))
-        slot, obs, reward, terminated, truncated, own_success = jax.pure_callback(
-            self._pool.step, shapes, state.slot, state.seed, state.t, state.done, action,
-            vmap_method="broadcast_all")
+        (slot, terminated, truncated, own_success), reward, _, (obs,) = self._host_step(state, action)
         episode_return = state.episode_return + reward
         next_state = GymnasiumState(slot, state.seed, state.t + 1, state.done | terminated | truncated,
                                     episode_return)
@@ -224,18 +263,13 @@ class GymnasiumEnv:
                    & ~state.done)
         return obs, next_state, reward, terminated, truncated & ~state.done, {"success": success}
 
-
     def step_autoreset(self, key: jax.Array, state: GymnasiumState, action: jax.Array) -> AutoResetStep:
         """``heurl.envs.core.step_autoreset`` in one host call: the episode that starts where one ended is
         claimed and reset at once, with the seed ``reset`` would draw from the same key (same bits)."""
         step_key, reset_key = jax.random.split(key)
         new_seed = jax.random.randint(reset_key, (), 0, SEED_BOUND, dtype=jnp.int32)
-        scalar = lambda dtype: jax.ShapeDtypeStruct((), dtype)  # noqa: E731
-        shapes = (scalar(jnp.int32), self._obs_struct(), scalar(jnp.float32), scalar(jnp.bool_),
-                  scalar(jnp.bool_), scalar(jnp.bool_), scalar(jnp.int32), self._obs_struct())
-        slot, next_obs, reward, terminated, truncated, _, next_slot, reset_obs = jax.pure_callback(
-            self._pool.step_and_reset, shapes, state.slot, state.seed, state.t, state.done,
-            self._host_action(action), new_seed, vmap_method="broadcast_all")
+        (slot, terminated, truncated, _), reward, next_slot, (next_obs, reset_obs) = self._host_step(
+            state, action, new_seed)
         done = terminated | truncated
         next_state = GymnasiumState(slot, state.seed, state.t + 1, state.done | done,
                                     state.episode_return + reward)

@@ -51,6 +51,11 @@ class ObservedEnv:
         obs, state = self.env.reset(key)
         return obs, ObservedState(state, obs, self._no_action())
 
+    def hold(self, state: ObservedState, active):
+        """The inner environment's ``hold`` (``heurl.envs.core.step_kept``), if it has one."""
+        hold = getattr(type(self.env), "hold", None)
+        return state if hold is None else state.replace(inner=self.env.hold(state.inner, active))
+
     def step(self, key, state: ObservedState, action):
         obs, inner, *rest = self.env.step(key, state.inner, action)
         recorded = jnp.asarray(action, self._no_action().dtype).reshape(self._no_action().shape)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from heurl.errors import ConfigError
 from heurl.hyperparameters import static_part
-from heurl.study.execute import train_chunk, vmap_width
+from heurl.study.execute import chunk_width, train_chunk
 from heurl.study.plan import Chunk
 from heurl.study.store import ResultStore
 
@@ -121,7 +121,7 @@ def _stored_records(out) -> dict[str, dict]:
 
 def _probe(chunk: Chunk) -> tuple[ChunkTime, float] | None:
     """Train one program group of ``chunk`` on a fraction of its budget; its time scaled back to the chunk."""
-    width = vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch)
+    width = chunk_width(chunk)
     groups = math.ceil(chunk.batch / width)
     for fraction in PROBE_FRACTIONS:
         try:

@@ -26,6 +26,7 @@ from multiprocessing import get_context
 import jax
 import numpy as np
 
+from heurl import envs
 from heurl.algos.registry import algorithm
 from heurl.algos.trained_policy import split_outputs
 from heurl.hyperparameters import static_part
@@ -83,12 +84,22 @@ def _stack(items):
     return jax.tree.map(lambda *xs: np.stack(xs), *items)
 
 
-def vmap_width(algorithm_name: str, requested: int, runs: int) -> int:
+def vmap_width(algorithm_name: str, requested: int, runs: int, on_host: bool = False) -> int:
     """How many of ``runs`` runs one program trains side by side: ``requested``, or with 0 the
-    algorithm's choice on this backend (``Algorithm.cpu_vmap_runs`` on a CPU, all of them elsewhere)."""
-    cpu = jax.default_backend() == "cpu"
+    algorithm's choice on this backend (``Algorithm.cpu_vmap_runs`` on a CPU, all of them elsewhere).
+
+    On a task that steps on the host (``on_host``: ``envs.steps_on_host``) the choice is all of them
+    wherever: each step is one callback for every vmapped run, whose fixed cost outweighs what the
+    wider program costs (DQN on Taxi: 16 runs vmapped train 5x faster than one at a time,
+    docs/benchmarks.md)."""
+    cpu = jax.default_backend() == "cpu" and not on_host
     width = requested or (algorithm(algorithm_name).cpu_vmap_runs if cpu else 0)
     return min(width or runs, runs)
+
+
+def chunk_width(chunk: Chunk) -> int:
+    """``vmap_width`` of ``chunk``'s runs."""
+    return vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch, envs.steps_on_host(chunk.env.name))
 
 
 def runs_program(train: Callable, width: int) -> Callable:
@@ -105,7 +116,7 @@ def train_chunk(chunk: Chunk) -> list[RunResult]:
     params = _stack([r.heuristic_params for r in padded])
     keys = jax.vmap(jax.random.key)(np.array([r.seed for r in padded], dtype=np.uint32))
 
-    width = vmap_width(chunk.algorithm, chunk.vmap_runs, chunk.batch)
+    width = chunk_width(chunk)
     with progress.chunk_reports(chunk.chunk_id, chunk.batch / math.ceil(chunk.batch / width)) as reporting:
         shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env),
                      repr(chunk.heuristic), chunk.batch, width, reporting)
