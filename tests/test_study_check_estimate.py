@@ -54,7 +54,7 @@ def planned(study):
     return plan_chunks(config, plan_runs(config))
 
 
-def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys):
+def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys, monkeypatch):
     study = dict(STUDY, execution=dict(chunk_runs=5), algorithms=STUDY["algorithms"][:1])
     first, second = planned(study)  # one program shape, two chunks of 5 runs
     store = ResultStore(tmp_path / "out")
@@ -68,32 +68,47 @@ def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp
     two = estimate.estimate_study([first, second], 2, store.root, probe=False)
     assert two.total_s == pytest.approx(40.0)  # each worker compiles its own program
     path = study_file(tmp_path, study)
+    monkeypatch.setattr(estimate, "process_start_s", lambda: 5.0)  # `study run`'s own start comes first
     assert cli.main(["study", "check", str(path), "--out", str(store.root), "--workers", "1"]) == 0
-    assert ("estimate on this machine: about 70 s with 1 worker, 40 s of it still to train "
+    assert ("estimate on this machine: about 75 s with 1 worker, 45 s of it still to train "
             "(from stored wall times of 5 runs)") in capsys.readouterr().out
 
 
-def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scales_it_back(monkeypatch):
+def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scales_its_work_back(monkeypatch):
     study = dict(STUDY, execution=dict(vmap_runs=4))
     chunks = planned(study)  # qlearning: 10 runs 4 side by side (3 groups); dqn: 10 runs, 4 side by side
     probes = []
 
     def timed(chunk):
         probes.append(chunk)
-        return [RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), {})]
+        arrays = {"train/length": np.full(chunk.runs[0].config.episodes, 40)}
+        if chunk.algorithm == "dqn":  # its loop runs by steps: its time follows its episodes' lengths
+            arrays["train/steps"] = np.array([40 * chunk.runs[0].config.episodes])
+        return [RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), arrays)]
 
     monkeypatch.setattr(estimate, "train_chunk", timed)
+    monkeypatch.setattr(estimate, "process_start_s", lambda: 4.0)
     result = estimate.estimate_study(chunks, 1, probe=True)
     assert len(probes) == 2
     for probe, chunk in zip(probes, chunks):
         assert len(probe.runs) == probe.batch == 4
         assert probe.runs[0].config.episodes == round(chunk.runs[0].config.episodes * 0.01)
-        assert probe.runs[0].config.eval_every == chunk.runs[0].config.eval_every // 100
-    for chunk in chunks:
-        time = result.chunks[chunk.chunk_id]
-        assert (time.compile_s, time.train_s, time.source) == (2.0, pytest.approx(0.5 * 3 / 0.01), "probe")
-    assert result.total_s == pytest.approx(2 * (2.0 + 150.0))
-    assert "timed probe" in result.describe() and "Q fast 1%" in result.describe()
+        assert probe.runs[0].config.eval_every == probe.runs[0].config.episodes  # evaluated once, at the end
+    # the work of a run is its episodes plus its evaluations' (2 episodes every 100), the probe's likewise:
+    # Q: 2,000 + 20 x 2 episodes against the probe's 20 + 1 x 2; DQN: 300 + 3 x 2 against 3 + 1 x 2
+    q, dqn = (result.chunks[chunk.chunk_id] for chunk in chunks)
+    assert (q.compile_s, q.train_s, q.source) == (2.0, pytest.approx(0.5 * 3 * 2040 / 22), "probe")
+    assert (dqn.compile_s, dqn.train_s, dqn.source) == (2.0, pytest.approx(0.5 * 3 * 306 / 5), "probe")
+    assert result.total_s == pytest.approx(4.0 + 2 * 2.0 + q.train_s + dqn.train_s)  # one process: no workers
+    assert estimate.estimate_study(chunks, 2, probe=True).start_s == 8.0  # ``study run``'s and its workers'
+    assert "of which 4 s is starting processes" in result.describe()
+    text = result.describe()
+    assert "timed probe" in text and "Q fast 1%" in text
+    assert result.probes["Q fast"].upper_bound is False and result.probes["Deep"].upper_bound is True
+    assert text.startswith("estimate on this machine: at most")  # DQN's part is an upper bound...
+    assert "Deep: its time follows its episodes' steps" in text and "played 40 steps per training episode" in text
+    assert "Q fast:" not in text  # ...Q-learning's fixed-length episodes cost what they cost
+    assert "the probes took" in text  # its own cost
 
 
 def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
@@ -103,9 +118,10 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
     timed = dict(compile_s=0.0, train_s=1.0)
     monkeypatch.setattr(estimate, "train_chunk",
                         lambda c: [RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {})])
+    monkeypatch.setattr(estimate, "process_start_s", lambda: 0.0)
     result = estimate.estimate_study([chunk], 1)
     fraction = result.probe_fraction["Q"]
     assert fraction == 0.1
-    scaled = estimate._scaled(chunk.runs[0].config, fraction)
-    assert scaled.episodes % scaled.eval_every == 0
-    assert result.chunks[chunk.chunk_id].train_s == pytest.approx(1.0 / fraction)
+    scaled = estimate.probe_config(chunk.runs[0].config, fraction)
+    assert scaled.episodes == scaled.eval_every == 30
+    assert result.chunks[chunk.chunk_id].train_s == pytest.approx((300 + 2 * 2) / (30 + 2))

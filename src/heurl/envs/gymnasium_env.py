@@ -21,7 +21,14 @@ kept where heurl's learners need it, and refused where it cannot be:
 - A state can be stepped once, forward: stepping a state twice (rewinding a host environment) raises
   instead of answering wrongly. A finished episode frees its environment; stepping a finished state
   again (the fixed-length episodes of Q-learning and DQN do, masked) returns observation 0, no
-  reward, terminated, without touching the host.
+  reward, terminated, without touching the host. A learner whose vmapped runs sit out steps (DQN's
+  run whose evaluation block is done) steps through ``heurl.envs.core.step_kept``, whose ``hold``
+  makes a sitting-out state step as a finished one.
+
+A chunk's runs on such a task train side by side (``heurl.study.execute.vmap_width``): each step is
+then one callback for all of them, where runs taking turns paid the callback's fixed cost (the
+transfer of each array it takes and returns) once per run and step: DQN on Taxi trains 5x faster
+(docs/benchmarks.md).
 
 An episode still running when a program ends keeps its environment claimed: a process's pool
 grows by the episodes left open by each program (a chunk's runs x environments), never more.

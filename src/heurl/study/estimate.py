@@ -6,22 +6,38 @@ Each chunk's time is compile time plus training time, taken from the best source
   says (``chunk.compile_s``, ``chunk.train_s``); a chunk of the same program shape (task, algorithm,
   static hyperparameters) with nothing stored takes as long per run;
 - **a probe** for the shapes left: one program group of the chunk (the runs it trains side by side)
-  trains ``PROBE_FRACTION`` of its budget (every budget field and ``learning_starts`` scaled, so the
-  share of steps that learn stays), here, and its training time is scaled back up by the budget and
-  the number of groups. Compiling the probe's program stands for compiling the chunk's.
+  trains ``PROBE_FRACTIONS`` of its budget (every budget field and ``learning_starts`` scaled, so the
+  share of steps that learn stays) with one evaluation at its end, here, and its training time is
+  scaled back up by the work and the number of groups. Compiling the probe's program stands for
+  compiling the chunk's.
+
+The work of a run is its budget plus its evaluations, each ``eval_episodes`` episodes: in episodes for
+a budget in episodes, in steps (the probe's evaluation episode lengths) for one in steps, an
+evaluation unit costing as a training one. Scaling by the budget alone counted the probe's
+evaluations, which do not shrink with it, a hundred times over: that was most of why the estimate
+said 16 min for a Taxi Q-learning study that took 2 (docs/studies.md has the measurements).
 
 The study's time is then the pool's: chunks go in plan order to the first free worker, and a worker
-compiles each program shape once. A probe runs in this process with XLA's threads, where the pool's
-workers run one thread each, and a learner's cost per step can change over training (a policy that
-finds the goal ends episodes sooner), so the estimate is a guide, not a promise.
+compiles each program shape once; before any of that, ``study run`` starts its own process and (with
+more than one worker and chunk) its workers, each importing heurl and JAX, timed here as a process
+that imports ``heurl.study.execute`` (seconds: on a short study most of its time). What a probe cannot know is how a learner's episodes change as it
+learns: where a chunk's time follows the steps it takes (DQN, whose loop runs by steps; any learner
+on a task stepping on the host), the probe's episodes are an untrained policy's, as long as they get,
+and its estimate is an upper bound, said so with their mean length (``Probe.upper_bound``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import subprocess
+import sys
+import time
 from dataclasses import dataclass
 
+import numpy as np
+
+from heurl import envs
 from heurl.errors import ConfigError
 from heurl.hyperparameters import static_part
 from heurl.study.execute import chunk_width, train_chunk
@@ -40,13 +56,29 @@ class ChunkTime:
 
 
 @dataclass(frozen=True)
+class Probe:
+    """What one shape's probe trained and how long it took."""
+
+    fraction: float  # of the budget
+    cost_s: float  # the probe's own wall time, compiling included
+    mean_length: float  # steps of its training episodes, on average (nan: a budget in steps)
+    upper_bound: bool  # the chunk's time follows its episodes' lengths, which the probe's untrained
+    # policy plays as long as they get
+
+
+@dataclass(frozen=True)
 class StudyEstimate:
     chunks: dict[str, ChunkTime | None]  # by chunk id; None where no probe could be made
     total_s: float  # the whole study, with ``workers`` processes
     left_s: float  # the chunks with runs not yet stored
     workers: int
     stored_runs: int
-    probe_fraction: dict[str, float]  # program shape label -> budget fraction its probe trained
+    probes: dict[str, Probe]  # by the label of the program shape probed
+    start_s: float = 0.0  # starting ``study run``'s process and its workers, in total_s and left_s
+
+    @property
+    def probe_fraction(self) -> dict[str, float]:
+        return {name: probe.fraction for name, probe in self.probes.items()}
 
     def describe(self) -> str:
         sources = {t.source for t in self.chunks.values() if t is not None}
@@ -57,13 +89,23 @@ class StudyEstimate:
             fractions = ", ".join(f"{name} {100 * f:g}%" for name, f in self.probe_fraction.items())
             how.append(f"a timed probe of one program group per shape, on part of its budget ({fractions})")
         missing = sum(t is None for t in self.chunks.values())
-        text = (f"estimate on this machine: about {duration(self.total_s)} with {self.workers} worker"
-                f"{'s' if self.workers > 1 else ''}")
+        bounded = {name: p for name, p in self.probes.items() if p.upper_bound}
+        text = (f"estimate on this machine: {'at most' if bounded else 'about'} {duration(self.total_s)} "
+                f"with {self.workers} worker{'s' if self.workers > 1 else ''}")
         if self.stored_runs:
             text += f", {duration(self.left_s)} of it still to train"
         text += f" (from {' and '.join(how) or 'nothing'})"
         if missing:
             text += f"; {missing} chunk(s) could not be probed and are not counted"
+        if self.start_s:
+            text += f"\n  of which {duration(self.start_s)} is starting processes (each imports heurl and JAX)"
+        if self.probes:
+            text += f"\n  the probes took {duration(sum(p.cost_s for p in self.probes.values()))} of this check"
+        for name, probe in bounded.items():
+            text += (f"\n  {name}: its time follows its episodes' steps, and the probe's untrained policy "
+                     f"played {probe.mean_length:.0f} steps per training episode; a policy that learns to end them "
+                     "sooner trains faster, by as much as its episodes shorten (the probe cannot know how "
+                     "soon), so this part is an upper bound")
         return text
 
 
@@ -97,7 +139,7 @@ def estimate_study(chunks: list[Chunk], workers: int, out=None, probe: bool = Tr
         if time is not None:
             times[chunk.chunk_id] = time = dataclasses.replace(time, compile_s=compile_s[shape_of(chunk)])
             by_shape.setdefault(shape_of(chunk), time)
-    fractions = {}
+    probes = {}
     for chunk in chunks:
         if chunk.chunk_id in times:
             continue
@@ -105,34 +147,81 @@ def estimate_study(chunks: list[Chunk], workers: int, out=None, probe: bool = Tr
         if shape not in by_shape and probe:
             probed = _probe(chunk)
             if probed is not None:
-                by_shape[shape], fractions[chunk.runs[0].label] = probed
+                by_shape[shape], probes[chunk.runs[0].label] = probed
         times[chunk.chunk_id] = by_shape.get(shape)
     known = [(c, times[c.chunk_id]) for c in chunks if times[c.chunk_id] is not None]
     stored = set(stored_records)
     left = [(c, t) for c, t in known if not all(r.run_id in stored for r in c.runs)]
     workers = max(1, min(workers, len(chunks)))
-    return StudyEstimate(times, _pool_time(known, workers), _pool_time(left, workers), workers,
-                         sum(r.run_id in stored for c in chunks for r in c.runs), fractions)
+    start_s = process_start_s() * (2 if workers > 1 else 1) if probe else 0.0  # the run's, its workers'
+    return StudyEstimate(times, start_s + _pool_time(known, workers), start_s + _pool_time(left, workers),
+                         workers, sum(r.run_id in stored for c in chunks for r in c.runs), probes, start_s)
+
+
+def process_start_s() -> float:
+    """Wall time of starting a Python process that imports what a pool worker imports."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import heurl.study.execute"], check=True, capture_output=True)
+    return time.perf_counter() - start
 
 
 def _stored_records(out) -> dict[str, dict]:
     return {run_id: result.record for run_id, result in ResultStore(out).load().items()}
 
 
-def _probe(chunk: Chunk) -> tuple[ChunkTime, float] | None:
+def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe] | None:
     """Train one program group of ``chunk`` on a fraction of its budget; its time scaled back to the chunk."""
     width = chunk_width(chunk)
     groups = math.ceil(chunk.batch / width)
     for fraction in PROBE_FRACTIONS:
         try:
-            runs = tuple(dataclasses.replace(r, config=_scaled(r.config, fraction))
+            runs = tuple(dataclasses.replace(r, config=probe_config(r.config, fraction))
                          for r in chunk.runs[:width])
         except ConfigError:
             continue
         probe = dataclasses.replace(chunk, runs=runs, batch=len(runs), vmap_runs=width)
-        record = train_chunk(probe)[0].record["chunk"]
-        return ChunkTime(record["compile_s"], record["train_s"] * groups / fraction, "probe"), fraction
+        start = time.perf_counter()
+        result = train_chunk(probe)[0]
+        cost_s = time.perf_counter() - start
+        record, arrays = result.record["chunk"], result.arrays
+        scale = work(chunk.runs[0].config, arrays) / work(runs[0].config, arrays)
+        episodes = hasattr(runs[0].config, "episodes")
+        lengths = arrays.get("train/length") if episodes else None
+        follows_steps = episodes and ("train/steps" in arrays or envs.steps_on_host(chunk.env.name))
+        info = Probe(fraction, cost_s, float(np.mean(lengths)) if lengths is not None else math.nan,
+                     bool(follows_steps))
+        return ChunkTime(record["compile_s"], record["train_s"] * groups * scale, "probe"), info
     return None
+
+
+def probe_config(config, fraction: float):
+    """``config`` on ``fraction`` of its budget, evaluated once at its end where that is a valid config
+    (a few evaluations cost the probe little next to its training, whatever their weight in ``work``)."""
+    scaled = _scaled(config, fraction)
+    budget = _budget(scaled)
+    if hasattr(scaled, "eval_every") and scaled.eval_every != budget:
+        once = dataclasses.replace(scaled, eval_every=budget)
+        try:
+            if hasattr(once, "check"):
+                once.check()
+            return once
+        except ConfigError:
+            pass
+    return scaled
+
+
+def _budget(config) -> int:
+    return config.episodes if hasattr(config, "episodes") else config.total_timesteps
+
+
+def work(config, probe_arrays: dict) -> float:
+    """A run's training units (its budget) plus its evaluations' (``eval_episodes`` each, in steps for a
+    budget in steps: as long as the probe's evaluation episodes were)."""
+    budget = _budget(config)
+    if not hasattr(config, "eval_every"):
+        return float(budget)
+    per_episode = 1.0 if hasattr(config, "episodes") else float(np.mean(probe_arrays.get("eval/length", 1.0)))
+    return budget + budget // config.eval_every * getattr(config, "eval_episodes", 1) * per_episode
 
 
 def _scaled(config, fraction: float):
