@@ -162,7 +162,7 @@ _NO_CLUSTER = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
 @contextlib.contextmanager
 def _loopback_node():
     """While a local Ray instance starts: its node's address is 127.0.0.1, so every port it opens
-    listens on loopback alone (tests/test_ray_local_ports.py reads them)."""
+    listens on loopback alone (tests/test_ray_network.py reads them)."""
     from ray._private import ray_constants
 
     before = os.environ.get(_NO_CLUSTER), ray_constants.ENABLE_RAY_CLUSTER
