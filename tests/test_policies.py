@@ -91,6 +91,20 @@ def test_a_seed_draws_fresh_episodes_and_episodes_sets_their_number(stored_study
     assert abs(fresh.metrics["success_rate"] * 7 - round(fresh.metrics["success_rate"] * 7)) < 1e-5
 
 
+def test_more_episodes_than_free_memory_holds_are_refused_before_any_is_played(stored_study, monkeypatch):
+    """Every algorithm's evaluation program says what it needs once compiled: 10^8 episodes need more
+    than the 1 GiB this test leaves free, and the refusal says how many would fit."""
+    from heurl.policy import evaluation
+
+    monkeypatch.setattr(evaluation, "free_memory", lambda device: 2**30)
+    for algorithm, result in runs_by_algorithm(stored_study).items():
+        run = StoredRun.load(stored_study, result.run_id)
+        with pytest.raises(ConfigError, match=r"^--episodes: 100,000,000 episodes need [\d,.]+ GiB at once, "
+                                              r"and this machine has 1.0 GiB free \(play at most [\d,]+\)"):
+            evaluate_policy(run, "final", episodes=100_000_000, seed=1)
+        assert evaluate_policy(run, "final", episodes=3, seed=1).episodes == 3, algorithm  # a few fit
+
+
 def test_render_writes_an_animation_of_one_episode(stored_study, tmp_path):
     runs = runs_by_algorithm(stored_study)
     algorithm = "qlearning" if "qlearning" in runs else "sac"

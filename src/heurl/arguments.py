@@ -48,14 +48,24 @@ def whole_number(low: int, high: int, what: str, fix: str = ""):
         try:
             value = int(text)
         except ValueError:
+            value = _whole_float(text)  # 1e8 is a whole number too
+        if value is None:
             raise ConfigError("", f"{one_line(text, 40)!r} is not a whole number",
-                              f"give {what} from {low:,} to {high:,}") from None
+                              f"give {what} from {low:,} to {high:,}")
         if not low <= value <= high:
             shown = f"{value:,}" if abs(value) < 10**18 else f"about 2^{abs(value).bit_length() - 1}"
             raise ConfigError("", f"{shown} is not {what} from {low:,} to {high:,}", fix or None)
         return value
     parse.__name__ = what.replace(" ", "_")
     return parse
+
+
+def _whole_float(text: str) -> int | None:
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return int(value) if math.isfinite(value) and value.is_integer() else None
 
 
 workers = whole_number(1, MAX_WORKERS, "a number of worker processes",
