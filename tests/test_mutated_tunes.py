@@ -27,8 +27,8 @@ def mutated_tune(draw) -> str:
     data = yaml.safe_load(yaml.safe_dump(draw(st.sampled_from(BASES))))  # a fresh copy
     for _ in range(draw(st.integers(1, 3))):
         if draw(st.booleans()) and isinstance(data.get("space"), dict):  # a gene's range, often absurd
-            data["space"][draw(st.sampled_from(["eval_episodes", "episodes", "num_envs", "alpha", "gamma"]))] = \
-                draw(GENES)
+            name = draw(st.sampled_from(["eval_episodes", "episodes", "num_envs", "alpha", "gamma"]))
+            data["space"][name] = draw(GENES)
         else:
             mutate(data, draw)
     text = yaml.safe_dump(data, sort_keys=False)
