@@ -155,8 +155,10 @@ def test_a_merged_folder_imports_code_only_from_the_folder_the_user_gives(tmp_pa
     assert main(["study", "merge", str(out), str(shard)]) == 0
     capsys.readouterr()
     assert not (out / "study_folder.txt").exists()
+    run_id = next(iter(ResultStore(out).load()))
     for command in (["study", "report", str(out)], ["study", "status", str(out)],
-                    ["study", "export", str(out), "--tensorboard", str(tmp_path / "tb")]):
+                    ["study", "export", str(out), "--tensorboard", str(tmp_path / "tb")],
+                    ["policy", "evaluate", str(out), run_id]):
         assert main(command) == 2
         assert "--code" in one_error_line(capsys)
         assert main([*command, "--code", str(evil)]) == 2  # other code than the runs were trained with
@@ -165,6 +167,7 @@ def test_a_merged_folder_imports_code_only_from_the_folder_the_user_gives(tmp_pa
     assert main(["study", "report", str(out), "--code", str(code)]) == 0
     assert main(["study", "status", str(out), "--code", str(code)]) == 0
     assert "2 of 2 runs stored" in capsys.readouterr().out
+    assert main(["policy", "evaluate", str(out), run_id, "--code", str(code)]) == 0
     assert not (tmp_path / MARKER).exists()
 
 
