@@ -120,6 +120,16 @@ def test_merge_refuses_a_crafted_shard_and_writes_nothing_outside_out(kind, stor
     assert not ResultStore(out).chunk_files()
 
 
+def test_a_report_never_writes_through_a_symlinked_figures_folder(stored, tmp_path, capsys):
+    folder, outside = copied(stored, tmp_path / "out"), tmp_path / "outside"
+    shutil.move(folder / "figures", outside)
+    (folder / "figures").symlink_to(outside, target_is_directory=True)
+    before = snapshot(outside)
+    assert main(["study", "report", str(folder)]) == 2
+    assert "symlink" in one_error_line(capsys)
+    assert snapshot(outside) == before
+
+
 def test_a_record_naming_a_policy_outside_its_folder_is_refused_by_readers(stored, tmp_path, capsys):
     folder = copied(stored, tmp_path / "out")
     (tmp_path / "secret.msgpack").write_bytes(b"not yours")

@@ -16,6 +16,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from heurl.analysis.file_names import condition_slugs, unique_slugs  # noqa: E402
 from heurl.analysis.results import StudyResults  # noqa: E402
 from heurl.study.atomic import atomic_write_bytes, remove_partial_files  # noqa: E402
+from heurl.study.safe_paths import plain_file  # noqa: E402
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -28,6 +29,7 @@ def saved(fig, path: Path) -> Path:
         fig.savefig(buffer, format="png", dpi=110)
     finally:
         plt.close(fig)
+    plain_file(path.parent, "DIR")  # a figures/ symlinked elsewhere would take the report outside DIR
     remove_partial_files(path.parent, path.name)  # what a report killed mid-figure left
     return atomic_write_bytes(path, buffer.getvalue())
 
