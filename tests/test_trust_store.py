@@ -120,6 +120,16 @@ def test_merge_refuses_a_crafted_shard_and_writes_nothing_outside_out(kind, stor
     assert not ResultStore(out).chunk_files()
 
 
+def test_a_report_never_writes_through_a_symlinked_figures_folder(stored, tmp_path, capsys):
+    folder, outside = copied(stored, tmp_path / "out"), tmp_path / "outside"
+    shutil.move(folder / "figures", outside)
+    (folder / "figures").symlink_to(outside, target_is_directory=True)
+    before = snapshot(outside)
+    assert main(["study", "report", str(folder)]) == 2
+    assert "symlink" in one_error_line(capsys)
+    assert snapshot(outside) == before
+
+
 def test_a_record_naming_a_policy_outside_its_folder_is_refused_by_readers(stored, tmp_path, capsys):
     folder = copied(stored, tmp_path / "out")
     (tmp_path / "secret.msgpack").write_bytes(b"not yours")
@@ -155,8 +165,10 @@ def test_a_merged_folder_imports_code_only_from_the_folder_the_user_gives(tmp_pa
     assert main(["study", "merge", str(out), str(shard)]) == 0
     capsys.readouterr()
     assert not (out / "study_folder.txt").exists()
+    run_id = next(iter(ResultStore(out).load()))
     for command in (["study", "report", str(out)], ["study", "status", str(out)],
-                    ["study", "export", str(out), "--tensorboard", str(tmp_path / "tb")]):
+                    ["study", "export", str(out), "--tensorboard", str(tmp_path / "tb")],
+                    ["policy", "evaluate", str(out), run_id]):
         assert main(command) == 2
         assert "--code" in one_error_line(capsys)
         assert main([*command, "--code", str(evil)]) == 2  # other code than the runs were trained with
@@ -165,6 +177,7 @@ def test_a_merged_folder_imports_code_only_from_the_folder_the_user_gives(tmp_pa
     assert main(["study", "report", str(out), "--code", str(code)]) == 0
     assert main(["study", "status", str(out), "--code", str(code)]) == 0
     assert "2 of 2 runs stored" in capsys.readouterr().out
+    assert main(["policy", "evaluate", str(out), run_id, "--code", str(code)]) == 0
     assert not (tmp_path / MARKER).exists()
 
 
