@@ -343,6 +343,12 @@ def test_a_learned_reference_measures_the_states_its_policy_visits():
     assert r.measures.action_disagreement == pytest.approx(visits[2] / visits.sum(), abs=1e-12)
     assert r.low < r.measures.disagreement < r.high  # the drawn states' resamples spread it
     assert abs(r.measures.disagreement - 1 / 3) < 0.1
+    # A second seed whose V(1) = 5 makes left the better action at state 2 (Q = g V(1) > 1): the seeds
+    # disagree with each other, and resampling them widens the interval.
+    v_odd = jnp.array([0.0, 5.0, 0.0, 0.0])
+    split = LearnedValues([lambda obs: v_star[obs], lambda obs: v_odd[obs]], [always_right] * 2)
+    (wide,) = learned_assessment(config, config.tasks[0], config.assess, split)
+    assert wide.high - wide.low > r.high - r.low
 
 
 def test_a_learned_reference_without_stored_runs_of_its_label_is_refused(tmp_path, capsys):
