@@ -407,3 +407,26 @@ def test_predictiveness_is_spearmans_rho_over_the_assessed_heuristics():
     # silent ranks [4, 1, 3, 2] against success ranks [4, 3, 2, 1]: d = [0, -2, 1, 1], rho = 1 - 6 * 6 / 60
     assert rows.loc["silent", "rho"] == pytest.approx(0.4)
     assert rows.loc["disagreement", "heuristics"] == 4  # the study's own row is not an assessed heuristic
+
+
+class ModelledCorridor(Corridor):
+    """The corridor with its documented model: P[s][a] = [(prob, next_state, reward, terminated)]."""
+
+    def transition_model(self):
+        P = {s: {a: [(1.0, min(max(s + 2 * a - 1, 0), 3), float(min(max(s + 2 * a - 1, 0), 3) == 3),
+                      min(max(s + 2 * a - 1, 0), 3) == 3)] for a in (0, 1)} for s in range(3)}
+        P[3] = {a: [(1.0, 3, 0.0, True)] for a in (0, 1)}
+        return P
+
+
+def test_a_user_environments_transition_model_gives_the_optimal_reference():
+    from heurl.envs import register
+
+    register("assess_test_modelled_corridor", ModelledCorridor)
+    config = parse_study(study_data({"name": "assess_test_modelled_corridor"}, table([0, 2, 1, 0])))
+    r = row(assess(config))
+    # By hand (two actions, left into the wall at 0 stays): right is better everywhere; F = 0.99 Phi(s') -
+    # Phi(s) with Phi = [0, 2, 1, 0]: state 0 left 0 < right 1.98, state 1 left -2 < right -1.01,
+    # state 2 left 0.98 > right -1: one pair of three against, and state 2's greedy action is wrong.
+    assert (r.disagreement, r.silent) == (pytest.approx(1 / 3), 0.0)
+    assert r.action_disagreement == pytest.approx(1 / 3)
