@@ -132,9 +132,7 @@ def assess(study, out: str | Path | None = None):
     table = []
     for row, extra in zip(rows, placed):
         m = row.measures
-        table.append({"label": row.label, "disagreement": m.disagreement, "disagreement_low": row.low,
-                      "disagreement_high": row.high, "silent": m.silent,
-                      "action_disagreement": m.action_disagreement, "rank_correlation": m.rank_correlation,
-                      "error_rate": row.condition.error_rate, **({"task": row.task} if several else {}),
-                      **extra})
+        values = (row.label, m.disagreement, row.low, row.high, m.silent, m.action_disagreement,
+                  m.rank_correlation, row.condition.error_rate)
+        table.append({**dict(zip(COLUMNS, values)), **({"task": row.task} if several else {}), **extra})
     return pd.DataFrame(table)
