@@ -22,13 +22,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
+sys.path.insert(0, str(ROOT / "src"))
 STUDIES = {  # name: (study file, --scale); each real run a few minutes at most on a 2-core machine
     "frozenlake_qlearning": ("studies/frozenlake_qlearning.yaml", 0.05),
-    "frozenlake": ("studies/frozenlake.yaml", 0.01),
-    "pointmaze_sac_reduced": ("studies/pointmaze_sac_reduced.yaml", 0.1),
-    "hepo_misleading": ("studies/hepo_misleading.yaml", 0.01),
-    "taxi_qlearning": ("bench/studies/taxi_qlearning.yaml", 1.0),
-    "taxi_dqn": ("bench/studies/taxi_dqn.yaml", 1.0),
+    "frozenlake_dqn_replay_threshold": ("studies/frozenlake_dqn_replay_threshold.yaml", 0.01),
+    "pointmaze_ppo_tuned": ("studies/pointmaze_ppo_tuned.yaml", 0.01),
+    "taxi_qlearning": ("bench/studies/taxi_qlearning.yaml", 0.1),
+    "taxi_dqn": ("bench/studies/taxi_dqn.yaml", 0.5),
 }
 UNITS = {"s": 1, "min": 60, "h": 3600}
 
@@ -56,11 +56,15 @@ def measure(name: str) -> dict:
     check, check_s = heurl("study", "check", path, "--scale", str(scale))
     with tempfile.TemporaryDirectory() as out:
         _, run_s = heurl("study", "run", path, "--scale", str(scale), "--out", out, "--no-progress")
+        from heurl.study.store import ResultStore
+
+        records = {r.record["chunk"]["chunk_id"]: r.record["chunk"] for r in ResultStore(out).load().values()}
     line = next(line for line in check.splitlines() if line.startswith("estimate on this machine"))
     estimate_s = seconds(line)
     return dict(study=name, file=path, scale=scale, estimate_s=estimate_s, upper_bound="at most" in line,
                 check_s=check_s, real_s=run_s, ratio=estimate_s / run_s, load_before=before, load_after=load(),
-                estimate=check[check.index("estimate on this machine"):].strip())
+                estimate=check[check.index("estimate on this machine"):].strip(),
+                chunks={i: dict(compile_s=c["compile_s"], train_s=c["train_s"]) for i, c in records.items()})
 
 
 def main() -> None:
@@ -76,6 +80,8 @@ def main() -> None:
               f"{row['estimate_s']:.0f} s | {row['real_s']:.0f} s | {row['ratio']:.2f} | {row['check_s']:.0f} s | "
               f"{row['load_before']} / {row['load_after']} |", flush=True)
         print("   ", row["estimate"].replace("\n", "\n    "), flush=True)
+        print("    chunks as stored (compile s, train s):",
+              ", ".join(f"{c['compile_s']:.0f}+{c['train_s']:.0f}" for c in row["chunks"].values()), flush=True)
         if args.out:
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "estimate_vs_real.json").write_text(json.dumps(rows, indent=1))

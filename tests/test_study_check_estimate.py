@@ -54,7 +54,7 @@ def planned(study):
     return plan_chunks(config, plan_runs(config))
 
 
-def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys, monkeypatch):
+def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys):
     study = dict(STUDY, execution=dict(chunk_runs=5), algorithms=STUDY["algorithms"][:1])
     first, second = planned(study)  # one program shape, two chunks of 5 runs
     store = ResultStore(tmp_path / "out")
@@ -68,9 +68,8 @@ def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp
     two = estimate.estimate_study([first, second], 2, store.root, probe=False)
     assert two.total_s == pytest.approx(40.0)  # each worker compiles its own program
     path = study_file(tmp_path, study)
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 5.0)  # `study run`'s own start comes first
     assert cli.main(["study", "check", str(path), "--out", str(store.root), "--workers", "1"]) == 0
-    assert ("estimate on this machine: about 75 s with 1 worker, 45 s of it still to train "
+    assert ("estimate on this machine: about 70 s with 1 worker, 40 s of it still to train "
             "(from stored wall times of 5 runs)") in capsys.readouterr().out
 
 
@@ -84,10 +83,10 @@ def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scale
         arrays = {"train/length": np.full(chunk.runs[0].config.episodes, 40)}
         if chunk.algorithm == "dqn":  # its loop runs by steps: its time follows its episodes' lengths
             arrays["train/steps"] = np.array([40 * chunk.runs[0].config.episodes])
-        return [RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), arrays)]
+        # its process took 4 s to start, then compiled and trained
+        return RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), arrays), 6.5
 
-    monkeypatch.setattr(estimate, "train_chunk", timed)
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 4.0)
+    monkeypatch.setattr(estimate, "trained_apart", timed)
     result = estimate.estimate_study(chunks, 1, probe=True)
     assert len(probes) == 2
     for probe, chunk in zip(probes, chunks):
@@ -116,9 +115,8 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
                  algorithms=[dict(name="qlearning", label="Q", hyperparameters=dict(episodes=300))])
     [chunk] = planned(study)  # 1% and 3%: 3 episodes every 2, 9 every 4 are no budget; 10%: 30 every 15
     timed = dict(compile_s=0.0, train_s=1.0)
-    monkeypatch.setattr(estimate, "train_chunk",
-                        lambda c: [RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {})])
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 0.0)
+    monkeypatch.setattr(estimate, "trained_apart",
+                        lambda c: (RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {}), 1.0))
     result = estimate.estimate_study([chunk], 1)
     fraction = result.probe_fraction["Q"]
     assert fraction == 0.1

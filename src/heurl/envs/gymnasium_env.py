@@ -27,7 +27,7 @@ kept where heurl's learners need it, and refused where it cannot be:
 
 A chunk's runs on such a task train side by side (``heurl.study.execute.vmap_width``): each step is
 then one callback for all of them, where runs taking turns paid the callback's fixed cost (the
-transfer of each array it takes and returns) once per run and step: DQN on Taxi trains 5x faster
+transfer of each array it takes and returns) once per run and step: DQN on Taxi trains 4.5x faster
 (docs/benchmarks.md).
 
 An episode still running when a program ends keeps its environment claimed: a process's pool

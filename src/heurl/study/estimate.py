@@ -19,8 +19,9 @@ said 16 min for a Taxi Q-learning study that took 2 (docs/studies.md has the mea
 
 The study's time is then the pool's: chunks go in plan order to the first free worker, and a worker
 compiles each program shape once; before any of that, ``study run`` starts its own process and (with
-more than one worker and chunk) its workers, each importing heurl and JAX, timed here as a process
-that imports ``heurl.study.execute`` (seconds: on a short study most of its time). What a probe cannot know is how a learner's episodes change as it
+more than one worker and chunk) its workers, each importing heurl and JAX: a probe trains in such a
+fresh process too, which times that start and compiles from nothing as a worker does (seconds each;
+on a short study most of its time). What a probe cannot know is how a learner's episodes change as it
 learns: where a chunk's time follows the steps it takes (DQN, whose loop runs by steps; any learner
 on a task stepping on the host), the probe's episodes are an untrained policy's, as long as they get,
 and its estimate is an upper bound, said so with their mean length (``Probe.upper_bound``).
@@ -30,10 +31,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
-import sys
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from multiprocessing import get_context
 
 import numpy as np
 
@@ -42,7 +44,8 @@ from heurl.errors import ConfigError
 from heurl.hyperparameters import static_part
 from heurl.study.execute import chunk_width, train_chunk
 from heurl.study.plan import Chunk
-from heurl.study.store import ResultStore
+from heurl.study.pool_worker import worker_started
+from heurl.study.store import ResultStore, RunResult
 
 PROBE_FRACTIONS = (0.01, 0.03, 0.1)  # the first whose scaled configuration is valid
 SCALED_FIELDS = ("total_timesteps", "episodes", "eval_every", "learning_starts")
@@ -112,6 +115,8 @@ class StudyEstimate:
 def duration(seconds: float) -> str:
     if seconds < 90:
         return f"{seconds:.0f} s"
+    if seconds < 10 * 60:
+        return f"{seconds / 60:.1f} min"
     if seconds < 90 * 60:
         return f"{seconds / 60:.0f} min"
     return f"{seconds / 3600:.1f} h"
@@ -139,7 +144,7 @@ def estimate_study(chunks: list[Chunk], workers: int, out=None, probe: bool = Tr
         if time is not None:
             times[chunk.chunk_id] = time = dataclasses.replace(time, compile_s=compile_s[shape_of(chunk)])
             by_shape.setdefault(shape_of(chunk), time)
-    probes = {}
+    probes, starts = {}, []
     for chunk in chunks:
         if chunk.chunk_id in times:
             continue
@@ -147,30 +152,26 @@ def estimate_study(chunks: list[Chunk], workers: int, out=None, probe: bool = Tr
         if shape not in by_shape and probe:
             probed = _probe(chunk)
             if probed is not None:
-                by_shape[shape], probes[chunk.runs[0].label] = probed
+                by_shape[shape], probes[chunk.runs[0].label], start_s = probed
+                starts.append(start_s)
         times[chunk.chunk_id] = by_shape.get(shape)
     known = [(c, times[c.chunk_id]) for c in chunks if times[c.chunk_id] is not None]
     stored = set(stored_records)
     left = [(c, t) for c, t in known if not all(r.run_id in stored for r in c.runs)]
     workers = max(1, min(workers, len(chunks)))
-    start_s = process_start_s() * (2 if workers > 1 else 1) if probe else 0.0  # the run's, its workers'
+    # ``study run``'s own process, then (in parallel) its workers, start as a probe's process did
+    start_s = min(starts, default=0.0) * (2 if workers > 1 else 1)
     return StudyEstimate(times, start_s + _pool_time(known, workers), start_s + _pool_time(left, workers),
                          workers, sum(r.run_id in stored for c in chunks for r in c.runs), probes, start_s)
-
-
-def process_start_s() -> float:
-    """Wall time of starting a Python process that imports what a pool worker imports."""
-    start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import heurl.study.execute"], check=True, capture_output=True)
-    return time.perf_counter() - start
 
 
 def _stored_records(out) -> dict[str, dict]:
     return {run_id: result.record for run_id, result in ResultStore(out).load().items()}
 
 
-def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe] | None:
-    """Train one program group of ``chunk`` on a fraction of its budget; its time scaled back to the chunk."""
+def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe, float] | None:
+    """Train one program group of ``chunk`` on a fraction of its budget: its time scaled back to the chunk,
+    what the probe was, and how long its process took to start."""
     width = chunk_width(chunk)
     groups = math.ceil(chunk.batch / width)
     for fraction in PROBE_FRACTIONS:
@@ -180,9 +181,7 @@ def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe] | None:
         except ConfigError:
             continue
         probe = dataclasses.replace(chunk, runs=runs, batch=len(runs), vmap_runs=width)
-        start = time.perf_counter()
-        result = train_chunk(probe)[0]
-        cost_s = time.perf_counter() - start
+        result, cost_s = trained_apart(probe)
         record, arrays = result.record["chunk"], result.arrays
         scale = work(chunk.runs[0].config, arrays) / work(runs[0].config, arrays)
         episodes = hasattr(runs[0].config, "episodes")
@@ -190,8 +189,20 @@ def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe] | None:
         follows_steps = episodes and ("train/steps" in arrays or envs.steps_on_host(chunk.env.name))
         info = Probe(fraction, cost_s, float(np.mean(lengths)) if lengths is not None else math.nan,
                      bool(follows_steps))
-        return ChunkTime(record["compile_s"], record["train_s"] * groups * scale, "probe"), info
+        start_s = max(0.0, cost_s - record["compile_s"] - record["train_s"])
+        return ChunkTime(record["compile_s"], record["train_s"] * groups * scale, "probe"), info, start_s
     return None
+
+
+def trained_apart(chunk: Chunk) -> tuple[RunResult, float]:
+    """``chunk``'s first result, trained in a fresh process as a pool worker trains it, and the wall time
+    from starting that process to its result: a compile there starts from nothing as a worker's does,
+    where one in this process reuses what the check traced before (seconds of a minute-long compile)."""
+    start = time.perf_counter()
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=worker_started,
+                             initargs=(os.getpid(), None)) as pool:
+        result = pool.submit(train_chunk, chunk).result()[0]
+    return result, time.perf_counter() - start
 
 
 def probe_config(config, fraction: float):

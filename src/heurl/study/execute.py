@@ -90,7 +90,7 @@ def vmap_width(algorithm_name: str, requested: int, runs: int, on_host: bool = F
 
     On a task that steps on the host (``on_host``: ``envs.steps_on_host``) the choice is all of them
     wherever: each step is one callback for every vmapped run, whose fixed cost outweighs what the
-    wider program costs (DQN on Taxi: 16 runs vmapped train 5x faster than one at a time,
+    wider program costs (DQN on Taxi: 8 runs vmapped trained 4.5x faster than in turns,
     docs/benchmarks.md)."""
     cpu = jax.default_backend() == "cpu" and not on_host
     width = requested or (algorithm(algorithm_name).cpu_vmap_runs if cpu else 0)
