@@ -46,8 +46,8 @@ def heurl(*args: str) -> tuple[str, float]:
 
 
 def seconds(text: str) -> float:
-    value, unit = re.search(r"(?:about|at most) ([\d.]+) (s|min|h) with", text).groups()
-    return float(value) * UNITS[unit]
+    found = re.search(r"(?:about|at most) ([\d.]+) (s|min|h) with", text)
+    return float(found[1]) * UNITS[found[2]] if found else float("nan")  # nan: no estimate
 
 
 def measure(name: str) -> dict:
@@ -59,11 +59,11 @@ def measure(name: str) -> dict:
         from heurl.study.store import ResultStore
 
         records = {r.record["chunk"]["chunk_id"]: r.record["chunk"] for r in ResultStore(out).load().values()}
-    line = next(line for line in check.splitlines() if line.startswith("estimate on this machine"))
+    line = next(line for line in check.splitlines() if "estimate on this machine" in line)
     estimate_s = seconds(line)
     return dict(study=name, file=path, scale=scale, estimate_s=estimate_s, upper_bound="at most" in line,
                 check_s=check_s, real_s=run_s, ratio=estimate_s / run_s, load_before=before, load_after=load(),
-                estimate=check[check.index("estimate on this machine"):].strip(),
+                estimate=check[check.index(line):].strip(),
                 chunks={i: dict(compile_s=c["compile_s"], train_s=c["train_s"]) for i, c in records.items()})
 
 

@@ -123,3 +123,8 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
     scaled = estimate.probe_config(chunk.runs[0].config, fraction)
     assert scaled.episodes == scaled.eval_every == 30
     assert result.chunks[chunk.chunk_id].train_s == pytest.approx((300 + 2 * 2) / (30 + 2))
+
+
+def test_with_nothing_stored_and_no_probe_there_is_no_estimate_rather_than_zero():
+    result = estimate.estimate_study(planned(STUDY), 1, probe=False)
+    assert result.describe() == "no estimate on this machine: no chunk has a stored run or could be probed"

@@ -47,7 +47,9 @@ from heurl.study.plan import Chunk
 from heurl.study.pool_worker import worker_started
 from heurl.study.store import ResultStore, RunResult
 
-PROBE_FRACTIONS = (0.01, 0.03, 0.1)  # the first whose scaled configuration is valid
+# the first whose scaled configuration is valid; a small budget (PPO's 2,048 steps: no rollout in 1%)
+# trains a group in full, which costs what the run's own group does
+PROBE_FRACTIONS = (0.01, 0.03, 0.1, 0.3, 1.0)
 SCALED_FIELDS = ("total_timesteps", "episodes", "eval_every", "learning_starts")
 
 
@@ -92,6 +94,8 @@ class StudyEstimate:
             fractions = ", ".join(f"{name} {100 * f:g}%" for name, f in self.probe_fraction.items())
             how.append(f"a timed probe of one program group per shape, on part of its budget ({fractions})")
         missing = sum(t is None for t in self.chunks.values())
+        if missing == len(self.chunks):
+            return "no estimate on this machine: no chunk has a stored run or could be probed"
         bounded = {name: p for name, p in self.probes.items() if p.upper_bound}
         text = (f"estimate on this machine: {'at most' if bounded else 'about'} {duration(self.total_s)} "
                 f"with {self.workers} worker{'s' if self.workers > 1 else ''}")
