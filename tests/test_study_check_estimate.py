@@ -128,3 +128,14 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
 def test_with_nothing_stored_and_no_probe_there_is_no_estimate_rather_than_zero():
     result = estimate.estimate_study(planned(STUDY), 1, probe=False)
     assert result.describe() == "no estimate on this machine: no chunk has a stored run or could be probed"
+
+
+def test_the_work_of_a_budget_in_steps_counts_evaluation_steps_at_most_one_evaluation_per_iteration():
+    from heurl.algos.ppo import PPOConfig
+
+    # one rollout of 4 x 512 steps: PPO evaluates once, though 2,048 steps hold 102 multiples of 20
+    one_iteration = PPOConfig(total_timesteps=2048, eval_every=20, num_envs=4, num_steps=512, eval_episodes=3)
+    assert estimate.work(one_iteration, {"eval/length": np.array([100.0, 300.0])}) == 2048 + 1 * 3 * 200
+    eight = PPOConfig(total_timesteps=2048, eval_every=512, num_envs=4, num_steps=64, eval_episodes=3)
+    assert estimate.work(eight, {"eval/length": np.array([200.0])}) == 2048 + 4 * 3 * 200
+    assert estimate.probe_config(one_iteration, 1.0) is one_iteration  # in full: as the run trains it

@@ -212,6 +212,8 @@ def trained_apart(chunk: Chunk) -> tuple[RunResult, float]:
 def probe_config(config, fraction: float):
     """``config`` on ``fraction`` of its budget, evaluated once at its end where that is a valid config
     (a few evaluations cost the probe little next to its training, whatever their weight in ``work``)."""
+    if fraction == 1:  # the run's own config: its time needs no scaling, its evaluations included
+        return config
     scaled = _scaled(config, fraction)
     budget = _budget(scaled)
     if hasattr(scaled, "eval_every") and scaled.eval_every != budget:
@@ -236,7 +238,9 @@ def work(config, probe_arrays: dict) -> float:
     if not hasattr(config, "eval_every"):
         return float(budget)
     per_episode = 1.0 if hasattr(config, "episodes") else float(np.mean(probe_arrays.get("eval/length", 1.0)))
-    return budget + budget // config.eval_every * getattr(config, "eval_episodes", 1) * per_episode
+    # a learner of iterations (PPO, HEPO) evaluates at most once per iteration
+    evaluations = min(budget // config.eval_every, getattr(config, "num_iterations", math.inf))
+    return budget + evaluations * getattr(config, "eval_episodes", 1) * per_episode
 
 
 def _scaled(config, fraction: float):
