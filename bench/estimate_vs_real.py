@@ -62,7 +62,8 @@ def measure(name: str) -> dict:
     line = next(line for line in check.splitlines() if "estimate on this machine" in line)
     estimate_s = seconds(line)
     return dict(study=name, file=path, scale=scale, estimate_s=estimate_s, upper_bound="at most" in line,
-                check_s=check_s, real_s=run_s, ratio=estimate_s / run_s, load_before=before, load_after=load(),
+                check_s=check_s, real_s=run_s, ratio=estimate_s / run_s, load_before=before,
+                load_after=load(),
                 estimate=check[check.index(line):].strip(),
                 chunks={i: dict(compile_s=c["compile_s"], train_s=c["train_s"]) for i, c in records.items()})
 
@@ -77,11 +78,13 @@ def main() -> None:
         row = measure(name)
         rows.append(row)
         print(f"| {name} | `--scale {row['scale']:g}` | {'at most ' if row['upper_bound'] else ''}"
-              f"{row['estimate_s']:.0f} s | {row['real_s']:.0f} s | {row['ratio']:.2f} | {row['check_s']:.0f} s | "
+              f"{row['estimate_s']:.0f} s | {row['real_s']:.0f} s | {row['ratio']:.2f} | "
+              f"{row['check_s']:.0f} s | "
               f"{row['load_before']} / {row['load_after']} |", flush=True)
         print("   ", row["estimate"].replace("\n", "\n    "), flush=True)
         print("    chunks as stored (compile s, train s):",
-              ", ".join(f"{c['compile_s']:.0f}+{c['train_s']:.0f}" for c in row["chunks"].values()), flush=True)
+              ", ".join(f"{c['compile_s']:.0f}+{c['train_s']:.0f}" for c in row["chunks"].values()),
+              flush=True)
         if args.out:
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "estimate_vs_real.json").write_text(json.dumps(rows, indent=1))

@@ -132,7 +132,8 @@ def heurl_dqn_side(runs: int, width: int, episodes: int) -> dict:
     train_s = time.perf_counter() - start
     steps = np.asarray(out["train/steps"]).sum(1)
     return dict(runs=runs, width=width or runs, episodes=episodes, compile_s=compile_s, train_s=train_s,
-                steps=int(steps.sum()), steps_per_run_mean=float(steps.mean()), steps_per_s=float(steps.sum() / train_s),
+                steps=int(steps.sum()), steps_per_run_mean=float(steps.mean()),
+                steps_per_s=float(steps.sum() / train_s),
                 final_task_return=float(np.mean(out["eval/task_return"][:, -1])), peak_rss_mib=peak_rss_mib())
 
 
@@ -148,11 +149,13 @@ def sb3_dqn_side(runs: int, steps: int) -> dict:
     seconds = []
     for seed in range(runs):
         start = time.perf_counter()
-        model = DQN("MlpPolicy", gym.make(DQN_ENV_ID), learning_rate=c.learning_rate, buffer_size=c.buffer_size,
-                    learning_starts=c.learning_starts, batch_size=c.batch_size, tau=c.tau, gamma=c.gamma,
-                    train_freq=c.train_frequency, gradient_steps=1, target_update_interval=c.target_network_frequency,
+        model = DQN("MlpPolicy", gym.make(DQN_ENV_ID), learning_rate=c.learning_rate,
+                    buffer_size=c.buffer_size, learning_starts=c.learning_starts, batch_size=c.batch_size,
+                    tau=c.tau, gamma=c.gamma, train_freq=c.train_frequency, gradient_steps=1,
+                    target_update_interval=c.target_network_frequency,
                     exploration_fraction=c.exploration_fraction, exploration_initial_eps=c.start_e,
-                    exploration_final_eps=c.end_e, policy_kwargs=dict(net_arch=[120, 84]), device="cpu", seed=seed)
+                    exploration_final_eps=c.end_e, policy_kwargs=dict(net_arch=[120, 84]), device="cpu",
+                    seed=seed)
         model.learn(total_timesteps=steps)
         seconds.append(time.perf_counter() - start)
     return dict(runs=runs, steps_per_run=steps, run_s=seconds, steps_per_s=runs * steps / sum(seconds),

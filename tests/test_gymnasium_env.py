@@ -242,9 +242,9 @@ def test_dqn_runs_on_the_host_train_side_by_side_as_each_trains_alone(tmp_path):
     from heurl.study.run import run_study
     from heurl.study.store import ResultStore
 
-    dqn = dict(name="dqn", hyperparameters=dict(episodes=12, buffer_size=100, batch_size=8, learning_starts=20,
-                                                train_frequency=2, target_network_frequency=4,
-                                                exploration_fraction=0.5))
+    dqn = dict(name="dqn", hyperparameters=dict(episodes=12, buffer_size=100, batch_size=8,
+                                                learning_starts=20, train_frequency=2,
+                                                target_network_frequency=4, exploration_fraction=0.5))
     # Gymnasium's slippery lake, whose episodes end at different steps in each run (a Taxi episode of a
     # random policy runs to its time limit in all of them, so no run would ever sit out)
     env = dict(name="gymnasium", id="FrozenLake-v1", max_episode_steps=25, success={"reward_at_least": 1.0})
@@ -264,4 +264,5 @@ def test_dqn_runs_on_the_host_train_side_by_side_as_each_trains_alone(tmp_path):
             if array.dtype.kind in "biu" or name in ("train/task_return", "eval/task_return"):
                 np.testing.assert_array_equal(array, alone[run_id].arrays[name], err_msg=name)
             else:
-                np.testing.assert_allclose(array, alone[run_id].arrays[name], rtol=1e-4, atol=1e-5, err_msg=name)
+                np.testing.assert_allclose(array, alone[run_id].arrays[name], rtol=1e-4, atol=1e-5,
+                                           err_msg=name)

@@ -105,7 +105,8 @@ def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scale
     assert "timed probe" in text and "Q fast 1%" in text
     assert result.probes["Q fast"].upper_bound is False and result.probes["Deep"].upper_bound is True
     assert text.startswith("estimate on this machine: at most")  # DQN's part is an upper bound...
-    assert "Deep: its time follows its episodes' steps" in text and "played 40 steps per training episode" in text
+    assert "Deep: its time follows its episodes' steps" in text
+    assert "played 40 steps per training episode" in text
     assert "Q fast:" not in text  # ...Q-learning's fixed-length episodes cost what they cost
     assert "the probes took" in text  # its own cost
 

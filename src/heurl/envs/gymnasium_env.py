@@ -226,7 +226,9 @@ class GymnasiumEnv:
         discrete_obs = isinstance(self.observation_space, Discrete)
         discrete_action = isinstance(self.action_space, Discrete)
         resets = new_seed is not None
-        ints = [state.slot, state.seed, state.t, state.done.astype(jnp.int32)] + ([new_seed] if resets else [])
+        ints = [state.slot, state.seed, state.t, state.done.astype(jnp.int32)]
+        if resets:
+            ints.append(new_seed)
         action = jnp.asarray(action, jnp.int32 if discrete_action else jnp.float32)
         if discrete_action:
             ints.append(action)

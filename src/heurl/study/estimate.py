@@ -105,14 +105,16 @@ class StudyEstimate:
         if missing:
             text += f"; {missing} chunk(s) could not be probed and are not counted"
         if self.start_s:
-            text += f"\n  of which {duration(self.start_s)} is starting processes (each imports heurl and JAX)"
+            text += (f"\n  of which {duration(self.start_s)} is starting processes "
+                     "(each imports heurl and JAX)")
         if self.probes:
-            text += f"\n  the probes took {duration(sum(p.cost_s for p in self.probes.values()))} of this check"
+            cost_s = sum(p.cost_s for p in self.probes.values())
+            text += f"\n  the probes took {duration(cost_s)} of this check"
         for name, probe in bounded.items():
             text += (f"\n  {name}: its time follows its episodes' steps, and the probe's untrained policy "
-                     f"played {probe.mean_length:.0f} steps per training episode; a policy that learns to end them "
-                     "sooner trains faster, by as much as its episodes shorten (the probe cannot know how "
-                     "soon), so this part is an upper bound")
+                     f"played {probe.mean_length:.0f} steps per training episode; a policy that learns to "
+                     "end them sooner trains faster, by as much as its episodes shorten (the probe cannot "
+                     "know how soon), so this part is an upper bound")
         return text
 
 
