@@ -54,7 +54,7 @@ def planned(study):
     return plan_chunks(config, plan_runs(config))
 
 
-def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys, monkeypatch):
+def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp_path, capsys):
     study = dict(STUDY, execution=dict(chunk_runs=5), algorithms=STUDY["algorithms"][:1])
     first, second = planned(study)  # one program shape, two chunks of 5 runs
     store = ResultStore(tmp_path / "out")
@@ -68,9 +68,8 @@ def test_the_estimate_from_stored_wall_times_counts_compiles_once_per_worker(tmp
     two = estimate.estimate_study([first, second], 2, store.root, probe=False)
     assert two.total_s == pytest.approx(40.0)  # each worker compiles its own program
     path = study_file(tmp_path, study)
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 5.0)  # `study run`'s own start comes first
     assert cli.main(["study", "check", str(path), "--out", str(store.root), "--workers", "1"]) == 0
-    assert ("estimate on this machine: about 75 s with 1 worker, 45 s of it still to train "
+    assert ("estimate on this machine: about 70 s with 1 worker, 40 s of it still to train "
             "(from stored wall times of 5 runs)") in capsys.readouterr().out
 
 
@@ -84,10 +83,10 @@ def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scale
         arrays = {"train/length": np.full(chunk.runs[0].config.episodes, 40)}
         if chunk.algorithm == "dqn":  # its loop runs by steps: its time follows its episodes' lengths
             arrays["train/steps"] = np.array([40 * chunk.runs[0].config.episodes])
-        return [RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), arrays)]
+        # its process took 4 s to start, then compiled and trained
+        return RunResult("x", dict(chunk=dict(compile_s=2.0, train_s=0.5, batch=chunk.batch)), arrays), 6.5
 
-    monkeypatch.setattr(estimate, "train_chunk", timed)
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 4.0)
+    monkeypatch.setattr(estimate, "trained_apart", timed)
     result = estimate.estimate_study(chunks, 1, probe=True)
     assert len(probes) == 2
     for probe, chunk in zip(probes, chunks):
@@ -106,7 +105,8 @@ def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scale
     assert "timed probe" in text and "Q fast 1%" in text
     assert result.probes["Q fast"].upper_bound is False and result.probes["Deep"].upper_bound is True
     assert text.startswith("estimate on this machine: at most")  # DQN's part is an upper bound...
-    assert "Deep: its time follows its episodes' steps" in text and "played 40 steps per training episode" in text
+    assert "Deep: its time follows its episodes' steps" in text
+    assert "played 40 steps per training episode" in text
     assert "Q fast:" not in text  # ...Q-learning's fixed-length episodes cost what they cost
     assert "the probes took" in text  # its own cost
 
@@ -116,12 +116,27 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
                  algorithms=[dict(name="qlearning", label="Q", hyperparameters=dict(episodes=300))])
     [chunk] = planned(study)  # 1% and 3%: 3 episodes every 2, 9 every 4 are no budget; 10%: 30 every 15
     timed = dict(compile_s=0.0, train_s=1.0)
-    monkeypatch.setattr(estimate, "train_chunk",
-                        lambda c: [RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {})])
-    monkeypatch.setattr(estimate, "process_start_s", lambda: 0.0)
+    monkeypatch.setattr(estimate, "trained_apart",
+                        lambda c: (RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {}), 1.0))
     result = estimate.estimate_study([chunk], 1)
     fraction = result.probe_fraction["Q"]
     assert fraction == 0.1
     scaled = estimate.probe_config(chunk.runs[0].config, fraction)
     assert scaled.episodes == scaled.eval_every == 30
     assert result.chunks[chunk.chunk_id].train_s == pytest.approx((300 + 2 * 2) / (30 + 2))
+
+
+def test_with_nothing_stored_and_no_probe_there_is_no_estimate_rather_than_zero():
+    result = estimate.estimate_study(planned(STUDY), 1, probe=False)
+    assert result.describe() == "no estimate on this machine: no chunk has a stored run or could be probed"
+
+
+def test_the_work_of_a_budget_in_steps_counts_evaluation_steps_at_most_one_evaluation_per_iteration():
+    from heurl.algos.ppo import PPOConfig
+
+    # one rollout of 4 x 512 steps: PPO evaluates once, though 2,048 steps hold 102 multiples of 20
+    one_iteration = PPOConfig(total_timesteps=2048, eval_every=20, num_envs=4, num_steps=512, eval_episodes=3)
+    assert estimate.work(one_iteration, {"eval/length": np.array([100.0, 300.0])}) == 2048 + 1 * 3 * 200
+    eight = PPOConfig(total_timesteps=2048, eval_every=512, num_envs=4, num_steps=64, eval_episodes=3)
+    assert estimate.work(eight, {"eval/length": np.array([200.0])}) == 2048 + 4 * 3 * 200
+    assert estimate.probe_config(one_iteration, 1.0) is one_iteration  # in full: as the run trains it
