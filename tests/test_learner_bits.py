@@ -35,12 +35,17 @@ CASES = {
                                      buffer_size=200, batch_size=16, target_network_frequency=20)),
     "ppo/FL-A": ("ppo", "FL-A", PPO),
     "ppo/PM-A": ("ppo", "PM-A", PPO),
+    # evaluations after iterations 2 and 3 of 4, none after the last: the schedule's sparse path
+    "ppo-sparse/FL-A": ("ppo", "FL-A", dict(PPO, total_timesteps=256, eval_every=96)),
     **{f"hepo-{method}/FL-A": ("hepo", "FL-A", dict(PPO, method=method)) for method in HEPO_METHODS},
     "hepo-hepo/PM-A": ("hepo", "PM-A", dict(PPO, method="hepo")),
     "sac/PM-A": ("sac", "PM-A", SAC),
     "sac-replay/PM-A": ("sac", "PM-A", dict(SAC, heuristic_at="replay")),
     "hepo_sac/PM-A": ("hepo_sac", "PM-A", dict(SAC, lagrange_every=20)),
 }
+# The fast tier keeps one case of each path through the skeleton (discrete episodes, DQN's while loops, PPO's
+# sparse schedule, HEPO's two policies, SAC's blocks and tests); the slow tier has the rest.
+FAST = ("qlearning/FL-A", "dqn/FL-A", "ppo-sparse/FL-A", "hepo-hepo/FL-A", "sac/PM-A")
 # Arrays added since the digests were taken, none of which changes another: the SAC family's stored
 # policies keep their twin critics, for ``value`` (heurl.algos.registry).
 ADDED = re.compile(r"policy/(final|best)/params/q/")
@@ -61,7 +66,8 @@ def run_digests(case: str) -> dict[str, str]:
     return {name: digest(value) for name, value in sorted(arrays.items())}
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", [case if case in FAST else pytest.param(case, marks=pytest.mark.slow)
+                                  for case in sorted(CASES)])
 def test_a_learner_computes_the_bits_it_computed_before(case):
     expected = json.loads(DIGESTS.read_text())[case]
     got = run_digests(case)
