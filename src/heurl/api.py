@@ -71,7 +71,9 @@ class Results:
         return results_frame(self.study_results)
 
     def policy(self, run: str):
-        """A stored run with its policy (``heurl.policy.stored.StoredRun``); ``run`` may be an id's prefix."""
+        """A stored run with its policy (``heurl.policy.stored.StoredRun``); ``run`` may be an id's prefix.
+
+        ``.policy_of("best")`` is the policy its algorithm's ``act`` and ``value`` read (``.algorithm``)."""
         from heurl.policy.stored import StoredRun
 
         return StoredRun.load(self.directory, run)
