@@ -13,7 +13,7 @@ from heurl.errors import ConfigError
 from heurl.heuristics import HeuristicParams
 from heurl.heuristics.checks import random_transitions
 from heurl.heuristics.path_potential import path_potential_table
-from heurl.study.config import parse_study
+from heurl.study.config import heuristic_for, parse_study
 from heurl.study.plan import plan_runs
 
 TINY = ["SFFF", "FHFH", "FFFH", "HFFG"]  # Gymnasium's 4x4 map, with the route along the top and down
@@ -35,7 +35,7 @@ def study(heuristic, env=None, error_rates=(0.0,), folder=None, episodes=60):
 def built(config):
     task = config.tasks[0]
     env = task.env.build()
-    return env, task.heuristic.build(env, task.env.options)
+    return env, heuristic_for(task.heuristic, env, task.env)  # with the study's folder, where its file is
 
 
 def train(config):
