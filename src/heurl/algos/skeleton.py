@@ -6,7 +6,7 @@ after each iteration that reaches a multiple of ``eval_every``), the evaluation 
 with ``deterministic`` set: the mean or greedy action), the best checkpoint (``better_checkpoint``),
 the progress reports (``progress``, compiled out when None), and after training the two test
 protocols of the best checkpoint (``test_records``: stochastic and mean action) and the policy
-outputs (``policy_outputs``). ``heurl policy evaluate`` and ``render`` replay a stored policy through
+outputs (``run_outputs``). ``heurl policy evaluate`` and ``render`` replay a stored policy through
 the same ``Setup.evaluate``, so a user's algorithm replays as a built-in one does.
 
 A policy is ``Policy(config, env, params)``: the run's hyperparameters, the task's environment and the
@@ -184,7 +184,7 @@ def train_and_evaluate(setup: Setup, schedule: Schedule, iterate: Callable, poli
         return carry, best, entries
 
     best = unevaluated(policy_of(carry))
-    if schedule.every_iteration:
+    if schedule.every_iteration:  # a block learner's iteration is its block: no cond, outputs stacked by scan
         def step(state, i):
             carry, best = state
             carry, trace = iterate(carry, i)
