@@ -234,7 +234,8 @@ def test_records(setup: Setup, best: Checkpoint, key: jax.Array, episodes: int) 
     def protocol(deterministic, k):
         return setup.evaluate(best.params, k, episodes, deterministic)
 
-    totals, _, paths = jax.vmap(protocol)(jnp.array([False, True]), jax.random.split(key, len(TEST_PROTOCOLS)))
+    keys = jax.random.split(key, len(TEST_PROTOCOLS))
+    totals, _, paths = jax.vmap(protocol)(jnp.array([False, True]), keys)
     out = {"best/x": best.x}
     for i, prefix in enumerate(TEST_PROTOCOLS):
         out.update(evaluation_records(best.x, {name: value[i] for name, value in totals.items()}, prefix))
