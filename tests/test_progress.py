@@ -1,6 +1,6 @@
-"""Progress inside a chunk: every algorithm reports its budget at each evaluation, once per group of
-runs trained side by side, the reports add up to the chunk's work whatever its vmap width, and a
-program that reports computes the same bits."""
+"""Progress inside a chunk: every algorithm reports its budget at each evaluation through the ``progress``
+it is given, once per group of runs trained side by side, the reports add up to the chunk's work
+whatever its vmap width, and a program that reports computes the same bits."""
 
 import math
 
@@ -102,23 +102,19 @@ def _subjaxprs(eqn):  # scan, cond, while and jit bodies
 
 
 @pytest.mark.parametrize("name", sorted(ALGORITHMS))
-def test_every_algorithm_reports_only_when_a_bar_listens(name):
-    """Traced, not run: an algorithm's program holds a progress callback just when reports go somewhere."""
+def test_every_algorithm_reports_only_when_given_progress(name):
+    """Traced, not run: an algorithm's program holds a progress callback just when ``train`` gets one, and
+    the study hands it one just when reports go somewhere; no learner reads a global."""
     chunk = one_chunk(name)
     run = chunk.runs[0]
     env = chunk.env.build()
     heuristic = heuristic_for(chunk.heuristic, env, chunk.env)
+    assert ALGORITHMS[name].reports_progress
     counts = []
-    for destination in (None, [].append):
-        progress.send_to(destination)
-        # a fresh function for each trace, as execute.runs_program makes: jit's trace cache would reuse one
-        train = lambda p, k: ALGORITHMS[name].train(run.config, env, heuristic, p, k)  # noqa: E731
-        try:
-            with progress.chunk_reports("c"):
-                traced = jax.make_jaxpr(train)(run.heuristic_params, jax.random.key(0))
-                counts.append(callbacks_in(traced.jaxpr))
-        finally:
-            progress.send_to(None)
+    for given in (None, progress.advanced):
+        def train(p, k):
+            return ALGORITHMS[name].train(run.config, env, heuristic, p, k, progress=given)
+        counts.append(callbacks_in(jax.make_jaxpr(train)(run.heuristic_params, jax.random.key(0)).jaxpr))
     assert counts[0] == 0 and counts[1] >= 1
 
 
@@ -158,10 +154,10 @@ def test_reports_without_a_destination_are_dropped_and_the_sink_is_restored():
     try:
         with progress.chunk_reports("a") as reporting:
             assert reporting
-            progress._advanced(np.float32(3.0))
+            progress.advanced(np.float32(3.0))
         with progress.chunk_reports("b", runs_per_report=2.5):
-            progress._advanced(np.float32(2.0))  # one call for a group of runs
-        progress._advanced(np.float32(1.0))  # outside a chunk: nowhere
+            progress.advanced(np.float32(2.0))  # one call for a group of runs
+        progress.advanced(np.float32(1.0))  # outside a chunk: nowhere
     finally:
         progress.send_to(None)
     assert got == [("a", 3.0), ("b", 5.0)]
