@@ -162,7 +162,8 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
 
     key = jax.random.key(0) if key is None else key
     states_key, experience_key = jax.random.split(key)
-    env = ObservedEnv(task.env.build()) if not task.env.observed else task.env.build()
+    task_env = task.env.build()
+    env = ObservedEnv(task_env) if not task.env.observed else task_env
     states, obs = drawn_states(env, reference.policies, spec.reference.states, states_key)
     ex = experiences(env, states, obs, spec.reference.outcomes, spec.reference.box_actions, experience_key)
     q, v = seed_values(reference, ex, spec.reference.gamma)
@@ -170,7 +171,7 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
     rows = []
     for condition in heuristic_conditions(study):
         run_task = task_of_condition(task, study, condition)
-        heuristic = heuristic_for(run_task.heuristic, env, run_task.env, "heuristic")
+        heuristic = heuristic_for(run_task.heuristic, task_env, run_task.env, "heuristic")
         params = heuristic_params(run_task, config, condition)
         phi = potential_function(heuristic)
         potential = None if phi is None else np.asarray(jax.jit(jax.vmap(phi))(ex.states), np.float64)
@@ -181,14 +182,12 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
 
 
 def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
-    """LEAD: WIRE AFTER MERGING the run-skeleton branch (``Algorithm.value(policy, obs) -> V(s)``).
-
-    The value functions and policies of ``label``'s stored runs without heuristic on ``task``, from their
-    best checkpoints. This is the one place the learned mode meets stored policies; everything else is
-    tested with injected value functions (tests/test_assess.py)."""
-    from heurl.algos.registry import algorithm
+    """The value functions and policies of ``label``'s stored runs without heuristic on ``task``, from their
+    best checkpoints, through their algorithm's ``value(policy, obs)`` and ``act`` (the run skeleton's
+    contract). The policies act as in training (sampled, not greedy), so that their episodes pass through
+    the states around their route, not only along it. This is the one place the learned mode meets stored
+    policies; everything else is tested with injected value functions (tests/test_assess.py)."""
     from heurl.analysis.results import StudyResults
-    from heurl.policy.acting import acting
     from heurl.policy.stored import StoredRun
 
     results = StudyResults.load(out)
@@ -201,14 +200,14 @@ def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
     values, policies = [], []
     for spec in runs:
         stored = StoredRun.load(out, spec.run_id)
-        algo = algorithm(spec.algorithm)
-        if not hasattr(algo, "value"):
-            raise ConfigError("assess.reference.from", f"{spec.algorithm} offers no value(policy, obs) yet",
-                              "use a reference: {name: optimal} where the task has a model")
-        params = stored.params("best")
-        env, _ = stored.build()
-        values.append(lambda obs, algo=algo, params=params: algo.value(params, obs))
-        policies.append(acting(spec.algorithm, spec.config, env, params).act)
+        algo = stored.algorithm
+        if algo.value is None or algo.act is None:
+            raise ConfigError("assess.reference.from", f"{spec.algorithm} offers no value(policy, obs) and act",
+                              "give its Algorithm value and act (docs/extending.md), or use {name: optimal} "
+                              "where the task has a model")
+        policy = stored.policy_of("best")
+        values.append(lambda obs, algo=algo, policy=policy: algo.value(policy, obs))
+        policies.append(lambda key, obs, algo=algo, policy=policy: algo.act(policy, obs, key, False))
     return LearnedValues(tuple(values), tuple(policies))
 
 
