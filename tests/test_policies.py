@@ -117,11 +117,18 @@ def test_render_writes_an_mp4_that_reads_back_frame_for_frame(stored_study, tmp_
     assert len({np.asarray(frame).tobytes() for frame in frames}) > 1
 
 
-def test_an_environment_without_a_picture_gets_a_still_image(stored_study, tmp_path, monkeypatch):
+def test_an_environment_without_a_picture_gets_its_episode_drawn_in_the_format_asked(stored_study, tmp_path,
+                                                                                     monkeypatch):
     monkeypatch.setattr(rendering, "picture_position", lambda env: None)
-    run_id = next(iter(runs_by_algorithm(stored_study).values())).run_id
-    path = render_policy(stored_study, run_id, tmp_path / "episode.gif")
-    assert path.suffix == ".png" and iio.imread(path).ndim == 3
+    run = StoredRun.load(stored_study, next(iter(runs_by_algorithm(stored_study).values())).run_id)
+    path = render_policy(stored_study, run.spec.run_id, tmp_path / "episode.gif")
+    assert path == tmp_path / "episode.gif"  # never another name
+    frames = iio.imread(path, index=None)
+    assert frames.ndim == 4 and len({frame.tobytes() for frame in frames}) > 1  # the timeline grows
+    episode = rendering.recorded_episode(run)
+    _, totals = rendering.rendered_episode(run)  # the same episode as the map's
+    assert len(episode.rewards) == int(totals["length"]) + 1
+    assert float(episode.rewards.sum()) == pytest.approx(float(totals["task_return"]))
 
 
 def test_the_cli_evaluates_and_renders_and_reports_bad_input(stored_study, tmp_path, capsys):

@@ -39,6 +39,11 @@ class Walk:
         goal = cell == self.n - 1
         return cell, S(cell, time), goal.astype(jnp.float32), goal, time >= self.max_episode_steps, {"success": goal}
 
+    def render_frame(self, state):
+        """The episode's picture: a grey level per cell."""
+        import numpy as np
+        return np.full((8, 8, 3), 40 * int(state.cell), np.uint8)
+
 class Cart:
     """A cart on a line to x = 1; Box observation (x, v), two discrete pushes."""
     observation_space, action_space, max_episode_steps = Box(-5.0, 5.0, (2,)), Discrete(2), 20
@@ -178,13 +183,52 @@ def test_status_evaluate_and_render_find_the_heuristic_file_from_another_directo
     assert status.returncode == 0, status.stderr
     assert f"{len(tasks)} of {len(tasks)} runs stored" in status.stdout
     results = StudyResults.load(out)
-    python_task = next(name for name, (_, h, _) in tasks.items() if h["name"] == "python")
+    python_task = next(name for name, (env, h, _) in tasks.items() if h["name"] == "python"
+                       and env["name"] != "FrozenLake")
     run = next(r.run_id for r in results.planned if r.task == python_task)
     evaluate = heurl("policy", "evaluate", str(out), run, cwd=elsewhere)
     assert evaluate.returncode == 0, evaluate.stderr
     render = heurl("policy", "render", str(out), run, "--out", "episode.gif", cwd=elsewhere)
     assert render.returncode == 0, render.stderr
     assert render.stdout.strip() == "wrote episode.gif" and (elsewhere / "episode.gif").is_file()
+
+
+def test_a_gymnasium_episode_is_drawn_as_gymnasium_plays_it(reported):
+    import gymnasium
+
+    from heurl.policy.rendering import recorded_episode
+    from heurl.policy.stored import StoredRun
+
+    tasks, out, _, _ = reported
+    if "gymnasium python reward" not in tasks:
+        pytest.skip("the discrete study holds the Gymnasium tasks")
+    results = StudyResults.load(out)
+    run = StoredRun.load(out, next(r.run_id for r in results.planned if r.task == "gymnasium python reward"))
+    episode = recorded_episode(run, seed=3)
+    env = gymnasium.make("CliffWalking-v1")
+    obs, _ = env.reset(seed=0)
+    assert episode.discrete and int(episode.observations[0]) == obs
+    for t in range(1, len(episode.rewards)):  # CliffWalking is deterministic: the actions replay it
+        obs, reward, *_ = env.step(int(episode.actions[t]))
+        assert (int(episode.observations[t]), float(episode.rewards[t])) == (obs, reward), t
+
+
+def test_a_user_env_with_render_frame_is_shown_in_its_own_frames(reported, tmp_path):
+    import imageio.v3 as iio
+
+    from heurl.policy.rendering import recorded_episode, render_policy
+    from heurl.policy.stored import StoredRun
+
+    tasks, out, _, _ = reported
+    if "user factory" not in tasks:
+        pytest.skip("the discrete study holds the Walk tasks")
+    results = StudyResults.load(out)
+    run = StoredRun.load(out, next(r.run_id for r in results.planned if r.task == "user factory"))
+    cells = recorded_episode(run).observations.tolist()
+    frames = iio.imread(render_policy(out, run.spec.run_id, tmp_path / "walk.gif"), index=None)
+    shown = [int(frame[0, 0, 0]) // 40 for frame in frames]
+    # a frame per step; Pillow merges a frame that repeats the one before
+    assert shown == [c for i, c in enumerate(cells) if i == 0 or c != cells[i - 1]]
 
 
 def test_a_run_that_learned_and_fell_back_is_named_even_in_a_stable_cell():

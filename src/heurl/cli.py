@@ -84,10 +84,14 @@ def main(argv: list[str] | None = None) -> int:
         else:
             sub.add_argument("--out", required=True, help="FILE.gif, FILE.mp4 or FILE.png")
 
+    add_algos_parser(commands)
+
     args = parser.parse_args(argv)
     warnings.formatwarning = _heurl_warnings_in_one_line(warnings.formatwarning)
     try:
-        if args.command == "tune":
+        if args.command == "algos":
+            print(algos_text(args.name))
+        elif args.command == "tune":
             from heurl.tune.cli import tune_command
 
             tune_command(args)
@@ -169,6 +173,31 @@ def main(argv: list[str] | None = None) -> int:
         print(f"heurl: error: {error}", file=sys.stderr)
         return 1
     return 0
+
+
+def add_algos_parser(commands) -> None:
+    algos = commands.add_parser("algos", help="the algorithms a study can name; `algos show NAME`: their "
+                                "hyperparameters")
+    show = algos.add_subparsers(dest="show").add_parser("show", help="every hyperparameter of one algorithm "
+                                                         "with its type, default, allowed values and doc")
+    show.add_argument("name", help="a built-in algorithm, or an import path package.module:ALGORITHM")
+    algos.set_defaults(name=None)
+
+
+def algos_text(name: str | None) -> str:
+    """``heurl algos``: one line per algorithm; ``heurl algos show NAME``: its hyperparameter table."""
+    from heurl.algos.registry import ALGORITHMS, algorithm
+    from heurl.settings_tables import settings_text
+
+    if name is not None:
+        known = {n.lower(): n for n in ALGORITHMS}
+        algo = algorithm(known.get(name.lower(), name), "NAME", os.getcwd())  # DQN or dqn
+        return settings_text(algo.name, algo.config_class)
+    width = max(map(len, ALGORITHMS))
+    lines = [f"{n.ljust(width)}  budget in {a.budget_unit}"
+             + (", discrete observations only" if a.needs_discrete_observations else "")
+             for n, a in ALGORITHMS.items()]
+    return "\n".join([*lines, "heurl algos show NAME: every hyperparameter of one"])
 
 
 def _heurl_warnings_in_one_line(default):

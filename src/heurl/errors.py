@@ -7,6 +7,8 @@ import reprlib
 # A message is one line a reader takes in at a glance: a value written into it (a whole list, a YAML
 # alias expanded a million times) is cut to this many characters, and every part to one line.
 MAX_PART = 200
+# A fix may list everything valid in full (every key of a section: PPO has 25), names the code bounds.
+MAX_FIX = 1_000
 
 _short = reprlib.Repr()
 _short.maxlevel, _short.maxstring, _short.maxother, _short.maxlong = 3, 60, 60, 40
@@ -42,7 +44,7 @@ class ConfigError(ValueError):
     def __init__(self, field: str, problem: str, fix: str | None = None):
         self.field = one_line(field)
         self.problem = one_line(problem)
-        self.fix = one_line(fix) if fix else fix
+        self.fix = one_line(fix, MAX_FIX) if fix else fix
         message = f"{self.field}: {self.problem}"
         if self.fix:
             message += f" ({self.fix})"

@@ -80,7 +80,8 @@ class DQNConfig(EpisodeBudget):
                                         doc="fraction of the episodes over which epsilon falls linearly")
     learning_starts: int = param(10_000, within=(0, None), doc="steps before the first gradient step")
     train_frequency: int = param(10, within=(1, None), doc="steps per gradient step")
-    heuristic_at: Literal["collect", "replay"] = param("collect")
+    heuristic_at: Literal["collect", "replay"] = param(
+        "collect", doc="collect: store the corrupted shaped reward; replay: redraw the corruption at every replay")
 
     def check(self) -> None:
         super().check()

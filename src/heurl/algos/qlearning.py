@@ -39,7 +39,8 @@ class QLearningConfig(EpisodeBudget):
     initial_q: float = param(0.0, doc="initial value of every table entry")
     # A table uses each heuristic term once, at the update of the transition that produced it, so
     # recomputing it "at replay" draws the same kind of fresh corruption: both settings train alike.
-    heuristic_at: Literal["collect", "replay"] = param("collect")
+    heuristic_at: Literal["collect", "replay"] = param(
+        "collect", doc="when the heuristic term is drawn; a table uses each term once, so both train alike")
 
 
 def linear_epsilon(config: QLearningConfig, episode: jax.Array) -> jax.Array:

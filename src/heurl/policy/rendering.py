@@ -2,9 +2,11 @@
 
 Frozen Lake: the grid (holes dark, goal green), the heuristic's route in red, the agent and the cells
 it crossed. Point Maze: top-down walls, the heuristic's region tinted, the goal's 0.45 m disc, the
-ball and its path. An environment with neither picture gets a still image: the run's learning curve
-and the rendered episode's outcome. Frames are drawn with matplotlib and written with imageio
-(GIF through Pillow; MP4 through imageio-ffmpeg, ``pip install 'heurl[video]'``).
+ball and its path. An environment with a ``render_frame(state) -> RGB array`` method: its own frames.
+Any other environment: the episode drawn as it unfolds, a timeline of the observations (the
+observation index of a ``Discrete`` task, each component of a ``Box`` one), the actions and the
+rewards. Frames are drawn with matplotlib and written with imageio (GIF through Pillow; MP4 through
+imageio-ffmpeg, ``pip install 'heurl[video]'``), always in the format and under the name asked for.
 
 The episode is the first of the policy's stored evaluation (its own key), or with ``seed`` one drawn
 from ``jax.random.key(seed)``.
@@ -12,12 +14,16 @@ from ``jax.random.key(seed)``.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import matplotlib
+from flax import struct
+from jax.flatten_util import ravel_pytree
 
 matplotlib.use("Agg")
 import imageio.v3 as iio  # noqa: E402
@@ -25,9 +31,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from heurl.algos import policy_episodes  # noqa: E402
+from heurl.analysis.figures import route_cells  # noqa: E402
 from heurl.analysis.trajectories import draw_maze  # noqa: E402
+from heurl.envs.core import Discrete  # noqa: E402
 from heurl.envs.frozen_lake import FrozenLake  # noqa: E402
+from heurl.envs.observed import ObservedEnv  # noqa: E402
 from heurl.errors import ConfigError  # noqa: E402
+from heurl.heuristics.registry import NoHeuristic  # noqa: E402
 from heurl.policy.acting import acting  # noqa: E402
 from heurl.policy.stored import StoredRun  # noqa: E402
 from heurl.study.atomic import atomic_write_bytes  # noqa: E402
@@ -38,22 +48,31 @@ FORMATS = (".gif", ".mp4", ".png")
 LETTER_COLORS = {"S": "#dbe9f6", "F": "#dbe9f6", "H": "#1f2d3d", "G": "#4caf50"}
 
 
-def rendered_episode(run: StoredRun, which: str = "final",
-                     seed: int | None = None) -> tuple[np.ndarray | None, dict]:
-    """The positions of one episode, start included, ``[steps + 1, ...]``, and its totals.
+def policy_of(run: StoredRun, env, which: str):
+    """How the stored policy acts on ``env``: the one place rendering asks the algorithm for actions."""
+    return acting(run.spec.algorithm, run.spec.config, env, run.params(which))
 
-    A position is the Frozen Lake cell, or Point Maze's ball and goal ``(x, y, goal x, goal y)``; None
-    for an environment without a picture."""
-    env, heuristic = run.build()
-    policy = acting(run.spec.algorithm, run.spec.config, env, run.params(which))
+
+def episode_key(run: StoredRun, which: str, seed: int | None) -> jax.Array:
     key = jax.random.key(seed) if seed is not None else run.evaluation_key(which)
     if key is None:
         raise ConfigError("--seed", f"the {which} policy has no stored evaluation to show", "give a seed")
     if seed is None:  # the stored evaluation's first episode
         key = jax.random.split(key, run.spec.config.eval_episodes)[0]
-    position = picture_position(env)
+    return key
+
+
+def rendered_episode(run: StoredRun, which: str = "final",
+                     seed: int | None = None) -> tuple[np.ndarray | None, dict]:
+    """The positions of one episode, start included, ``[steps + 1, ...]``, and its totals.
+
+    A position is the Frozen Lake cell, or Point Maze's ball and goal ``(x, y, goal x, goal y)``; None
+    for an environment without a map (``recorded_episode`` records those)."""
+    env, heuristic = run.build()
+    policy = policy_of(run, env, which)
+    position = picture_position(getattr(env, "unwrapped", env))  # a potential_table's ObservedEnv too
     totals, path = jax.jit(lambda k: policy_episodes.play_episode(
-        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(key)
+        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(episode_key(run, which, seed))
     totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
     steps = int(totals["length"])
     return (None if path is None else np.asarray(path)[:steps + 1]), totals
@@ -67,9 +86,67 @@ def picture_position(env):
     return None
 
 
-def route_of(run: StoredRun, env):
-    heuristic = run.task.heuristic
-    return heuristic.route(env, run.task.env.options) if hasattr(heuristic, "route") else None
+@struct.dataclass
+class RecordedState:
+    inner: Any  # ObservedEnv's state: the task's own, its observation and the action that reached it
+    reward: jax.Array  # of the step that reached it (0 after a reset)
+
+
+class Recorded:
+    """The task with each state also holding its observation, action and reward, to draw the episode.
+    It steps exactly as the task does, so the episode is the one the stored evaluation played."""
+
+    def __init__(self, env):
+        self.env = ObservedEnv(env)
+
+    def __getattr__(self, name):
+        if name in ("env", "step_autoreset"):  # a fused step would pass the recording by
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def reset(self, key):
+        obs, state = self.env.reset(key)
+        return obs, RecordedState(state, jnp.float32(0.0))
+
+    def step(self, key, state: RecordedState, action):
+        obs, inner, reward, *rest = self.env.step(key, state.inner, action)
+        return (obs, RecordedState(inner, jnp.asarray(reward, jnp.float32)), reward, *rest)
+
+
+@dataclasses.dataclass
+class Episode:
+    """One recorded episode, start included: ``[steps + 1]`` rows (the start's action and reward are 0)."""
+
+    observations: np.ndarray  # [steps + 1] indices, or [steps + 1, components]
+    actions: np.ndarray  # [steps + 1] or [steps + 1, components]
+    rewards: np.ndarray  # [steps + 1]
+    states: list | None  # the task's own states, where it draws them (render_frame)
+    totals: dict
+    discrete: bool  # Discrete observations
+
+
+def recorded_episode(run: StoredRun, which: str = "final", seed: int | None = None) -> Episode:
+    """The episode of ``rendered_episode`` with what the agent saw, did and was paid at every step,
+    and the task's own states where it draws them itself."""
+    task_env = dataclasses.replace(run.task.env, observed=False).build()
+    draws_itself = callable(getattr(task_env, "render_frame", None))
+    policy = policy_of(run, Recorded(task_env), which)
+
+    def recorded(state: RecordedState):  # one flat row per step: the scan stacks arrays only
+        return (state.inner.obs, state.inner.action, state.reward, state.inner.inner if draws_itself else ())
+
+    _, example = jax.eval_shape(policy.env.reset, jax.random.key(0))
+    _, unravel = ravel_pytree(jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), recorded(example)))
+    # the heuristic changes no action or reward: the episode replays without it
+    no_heuristic = NoHeuristic().build(task_env, {})
+    totals, path = jax.jit(lambda k: policy_episodes.play_episode(
+        policy.env, no_heuristic, run.spec.heuristic_params, k, policy.act,
+        lambda state: ravel_pytree(recorded(state))[0]))(episode_key(run, which, seed))
+    totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
+    rows = [unravel(jnp.asarray(row)) for row in np.asarray(path)[:int(totals["length"]) + 1]]
+    column = lambda i: np.stack([np.asarray(row[i]) for row in rows])  # noqa: E731
+    return Episode(column(0), column(1), column(2), [row[3] for row in rows] if draws_itself else None,
+                   totals, isinstance(task_env.observation_space, Discrete))
 
 
 def draw_frozen_lake(ax, env: FrozenLake, route, cells: np.ndarray) -> None:
@@ -102,8 +179,8 @@ def draw_point_maze(ax, env, region, path: np.ndarray) -> None:
 
 def frames(run: StoredRun, path: np.ndarray, totals: dict, which: str) -> list[np.ndarray]:
     """RGB frames of the episode, one per shown step."""
-    env, _ = run.build()
-    route = route_of(run, env)
+    env = dataclasses.replace(run.task.env, observed=False).build()
+    route = route_cells(run.task, env)
     steps = len(path) - 1
     shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
     size = (4.0, 4.4) if isinstance(env, FrozenLake) else (4.4, 4.8)
@@ -124,28 +201,78 @@ def frames(run: StoredRun, path: np.ndarray, totals: dict, which: str) -> list[n
     return images
 
 
-def still_image(run: StoredRun, totals: dict, which: str) -> np.ndarray:
-    """For an environment without a picture: the run's evaluation curve and the rendered episode's outcome."""
-    arrays = run.result.arrays
-    fig, ax = plt.subplots(figsize=(5, 3.4), dpi=80)
-    ax.plot(arrays["eval/x"], arrays["eval/task_return"], marker="o", ms=3)
-    ax.axvline(run.x(which), color="tab:red", lw=1, ls="--", label=f"{which} policy")
-    ax.set_xlabel(f"training {run.result.record.get('budget_unit', 'budget')}")
-    ax.set_ylabel("evaluation task return")
-    ax.legend(fontsize=8)
-    ax.set_title(f"{run.spec.label}, {run.spec.condition.label}, seed {run.spec.seed}: an episode of "
-                 f"{int(totals['length'])} steps, return {float(totals['task_return']):.3g}", fontsize=8)
-    fig.tight_layout()
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+MAX_COMPONENTS = 8  # of a Box observation drawn; more would be unreadable lines
+
+
+def timeline_frames(run: StoredRun, episode: Episode, which: str) -> list[np.ndarray]:
+    """The episode as it unfolds: observations, actions and rewards against the step, a frame per
+    shown step (the last frame shows the whole episode)."""
+    steps = len(episode.rewards) - 1
+    shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+    fig, axes = plt.subplots(3, 1, figsize=(5.6, 4.8), dpi=80, sharex=True,
+                             gridspec_kw={"height_ratios": (2, 1, 1)})
+    outcome = "solved" if episode.totals["success"] else "not solved"
+    observations = episode.observations.reshape(steps + 1, -1)
+    components = observations.shape[1]
+    actions = episode.actions.reshape(steps + 1, -1)
+    images = []
+    for t in shown:
+        for ax in axes:
+            ax.clear()
+            ax.grid(alpha=0.3)
+        x = np.arange(t + 1)
+        if episode.discrete:
+            axes[0].step(x, observations[:t + 1, 0], where="post", marker="o", ms=3)
+            axes[0].set_ylabel("observation")
+        else:
+            for c in range(min(components, MAX_COMPONENTS)):
+                axes[0].plot(x, observations[:t + 1, c], label=f"obs[{c}]")
+            axes[0].legend(fontsize=6, loc="upper left", ncol=min(4, components))
+            axes[0].set_ylabel("observation" + (f" (first {MAX_COMPONENTS})" if components > MAX_COMPONENTS else ""))
+        for c in range(min(actions.shape[1], MAX_COMPONENTS)):
+            axes[1].step(x[1:], actions[1:t + 1, c], where="post", marker=".", ms=3)
+        axes[1].set_ylabel("action")
+        axes[2].bar(x[1:], episode.rewards[1:t + 1], width=0.8, color="tab:green")
+        axes[2].set_ylabel("reward")
+        axes[2].set_xlabel("step")
+        axes[2].set_xlim(-0.5, steps + 0.5)
+        # the whole episode's range from the first frame on, so that frames do not rescale; bars from 0
+        for ax, values, floor in ((axes[0], observations, None), (axes[1], actions[1:], None),
+                                  (axes[2], episode.rewards[1:], 0.0)):
+            low, high = (float(np.min(values)), float(np.max(values))) if values.size else (0.0, 1.0)
+            if floor is not None:
+                low, high = min(low, floor), max(high, floor)
+            pad = 0.05 * (high - low) or 0.5
+            ax.set_ylim(low - pad, high + pad)
+        axes[0].set_title(f"{run.spec.label}, {run.spec.condition.label}, seed {run.spec.seed}\n"
+                          f"{which} policy, step {t}/{steps}, return {float(np.sum(episode.rewards[1:t + 1])):.3g}"
+                          + (f": {outcome}" if t == steps else ""), fontsize=8)
+        fig.tight_layout()
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     plt.close(fig)
-    return image
+    return images
+
+
+def own_frames(env, episode: Episode) -> list[np.ndarray]:
+    """The environment's own pictures of the episode's states (``render_frame(state)``)."""
+    steps = len(episode.states) - 1
+    shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+    images = []
+    for t in shown:
+        image = np.asarray(env.render_frame(episode.states[t]))
+        if image.ndim != 3 or image.shape[-1] not in (3, 4) or (images and image.shape != images[0].shape):
+            raise ConfigError("render_frame", f"returned an array of shape {image.shape}",
+                              "return one RGB image (height, width, 3) of the same size for every state")
+        if image.dtype != np.uint8:  # floats in [0, 1], as matplotlib's images
+            image = (np.clip(image, 0.0, 1.0) * 255).round().astype(np.uint8)
+        images.append(image[..., :3])
+    return images
 
 
 def render_policy(directory: str | Path, run_id: str, out: str | Path, which: str = "final",
                   seed: int | None = None) -> Path:
-    """Write the episode to ``out`` (.gif, .mp4, or .png for the last frame); return the path written,
-    which ends in .png where the environment has no picture."""
+    """Write the episode to ``out`` (.gif, .mp4, or .png for the last frame); return ``out``."""
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
         raise ConfigError("--out", f"cannot write {out.suffix or 'a file without suffix'}",
@@ -154,11 +281,13 @@ def render_policy(directory: str | Path, run_id: str, out: str | Path, which: st
         raise ConfigError("--out", "writing .mp4 needs imageio-ffmpeg",
                           "pip install 'heurl[video]', or write a .gif")
     run = StoredRun.load(directory, run_id)
-    path, totals = rendered_episode(run, which, seed)
-    if path is None:
-        image = still_image(run, totals, which)
-        return atomic_write_bytes(out.with_suffix(".png"), iio.imwrite("<bytes>", image, extension=".png"))
-    images = frames(run, path, totals, which)
+    env = dataclasses.replace(run.task.env, observed=False).build()
+    if picture_position(env) is not None:
+        path, totals = rendered_episode(run, which, seed)
+        images = frames(run, path, totals, which)
+    else:
+        episode = recorded_episode(run, which, seed)
+        images = own_frames(env, episode) if episode.states is not None else timeline_frames(run, episode, which)
     suffix = out.suffix.lower()
     if suffix == ".png":
         return atomic_write_bytes(out, iio.imwrite("<bytes>", images[-1], extension=".png"))
