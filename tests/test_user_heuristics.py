@@ -190,9 +190,9 @@ FACTORY = '''
 import jax.numpy as jnp
 from heurl.heuristics import PotentialShaping
 
-def distance_potential(env, scale=1.0):
+def distance_potential(env, weight=1.0):
     goal = env.nrow * env.ncol - 1  # the last cell
-    return PotentialShaping(potential=lambda s: -scale * jnp.abs(goal - s.pos).astype(jnp.float32),
+    return PotentialShaping(potential=lambda s: -weight * jnp.abs(goal - s.pos).astype(jnp.float32),
                             on_route=lambda s: s.pos % 2 == 0)
 
 def broken(env):
@@ -203,7 +203,7 @@ def broken(env):
 def test_a_heuristic_factory_by_import_path_or_register(tmp_path):
     write(tmp_path, "my_heuristics.py", FACTORY)
     env = TINY_ENV
-    config = study({"name": "my_heuristics:distance_potential", "scale": 2.0, "gamma_shape": 1.0}, env,
+    config = study({"name": "my_heuristics:distance_potential", "weight": 2.0, "gamma_shape": 1.0}, env,
                    folder=str(tmp_path))
     assert config.tasks[0].heuristic.gamma_shape == 1.0
     got, state, next_state = terms(config)
@@ -213,8 +213,8 @@ def test_a_heuristic_factory_by_import_path_or_register(tmp_path):
     assert bool(heuristic.on_route(state._replace(pos=jnp.int32(2)) if hasattr(state, "_replace")
                                    else dataclasses.replace(state, pos=jnp.int32(2))))
     with pytest.raises(ConfigError,
-                       match=r"heuristic.sclae: unknown option of my_heuristics:distance_potential"):
-        study({"name": "my_heuristics:distance_potential", "sclae": 2.0}, env, folder=str(tmp_path))
+                       match=r"heuristic.wieght: unknown option of my_heuristics:distance_potential"):
+        study({"name": "my_heuristics:distance_potential", "wieght": 2.0}, env, folder=str(tmp_path))
     with pytest.raises(ConfigError, match=r"heuristic.name: my_heuristics:broken returned a int"):
         study({"name": "my_heuristics:broken"}, env, folder=str(tmp_path))
     import importlib
@@ -222,7 +222,7 @@ def test_a_heuristic_factory_by_import_path_or_register(tmp_path):
     sys.path.insert(0, str(tmp_path))
     heuristics.register("distance", importlib.import_module("my_heuristics").distance_potential)
     sys.path.remove(str(tmp_path))
-    registered = study({"name": "distance", "scale": 2.0, "gamma_shape": 1.0}, env)
+    registered = study({"name": "distance", "weight": 2.0, "gamma_shape": 1.0}, env)
     np.testing.assert_array_equal(terms(registered)[0], got)
     with pytest.raises(ValueError, match="already registered"):
         heuristics.register("python", lambda env: None)

@@ -29,7 +29,6 @@ from heurl.algos.registry import algorithm as algorithm_named
 from heurl.algos.trained_policy import nested, split_outputs
 from heurl.analysis.results import StudyResults
 from heurl.errors import ConfigError
-from heurl.heuristics.registry import parse_heuristic
 from heurl.parsing import parse_dataclass
 from heurl.study import config as study_config
 from heurl.study.plan import Condition, heuristic_params
@@ -118,7 +117,8 @@ def train(algorithm: str, env: str | Mapping, heuristic: Mapping | None = None, 
     """Train one run, as a study trains it: ``env`` is a name or a study's ``env`` mapping, ``heuristic`` a
     study's ``heuristic`` mapping (None: none), ``config`` the algorithm's hyperparameters."""
     env_spec = study_config._parse_env({"name": env} if isinstance(env, str) else dict(env))
-    heuristic_spec = parse_heuristic(dict(heuristic) if heuristic is not None else {"name": "none"})
+    heuristic_spec = study_config._parse_heuristic(dict(heuristic) if heuristic is not None else {"name": "none"},
+                                                   "heuristic", None)
     config = checked_config(algorithm, config)
     for name, rate in (("error_rate", error_rate), ("noise_rate", noise_rate)):
         if not 0.0 <= rate <= 1.0:

@@ -36,6 +36,7 @@ heurl (``heurl.envs.observed``), since this state holds only the handle.
 from __future__ import annotations
 
 import threading
+import warnings
 from typing import Any
 
 import jax
@@ -152,6 +153,10 @@ class HostPool:
         return slot, obs
 
 
+class TimeLimitWarning(UserWarning):
+    """A study's episode limit above the one Gymnasium registered the task with: the study's wins."""
+
+
 class GymnasiumEnv:
     """A registered Gymnasium environment (see the module docstring)."""
 
@@ -186,6 +191,12 @@ class GymnasiumEnv:
                               "check the id and kwargs") from None
         (self.observation_space, obs_start), (self.action_space, action_start) = (
             _space(probe.observation_space, "observation"), _space(probe.action_space, "action"))
+        registered = gymnasium.registry.get(id.rsplit(":", 1)[-1])  # probe.spec has the study's limit
+        own = registered.max_episode_steps if registered else None  # the TimeLimit it is registered with
+        if max_episode_steps is not None and own is not None and max_episode_steps > own:
+            warnings.warn(f"max_episode_steps: {max_episode_steps} is above {id}'s own time limit of {own}; "
+                          f"heurl's wins (episodes are truncated at {max_episode_steps} steps)",
+                          TimeLimitWarning, stacklevel=2)
         limit = max_episode_steps or (probe.spec.max_episode_steps if probe.spec else None)
         if limit is None:
             raise ConfigError("max_episode_steps", f"{id} has no time limit",

@@ -5,7 +5,7 @@ The file holds a ``jax.numpy`` function, as a person or a language model would w
     kind: potential   def potential(obs): ...                 -> Phi; shaped as gamma Phi(s') - Phi(s)
     kind: reward      def reward(obs, action, next_obs): ...   -> H, an additive heuristic reward
 
-for one transition (heurl vmaps it), returning one number. ``file`` is relative to the study file's
+for one transition (heurl vmaps it), returning one number (an integer is cast to float32). ``file`` is relative to the study file's
 folder. The file is imported in the study's own process only, and its top-level code runs once per
 process: modules are kept by path and content hash (``load_module``), and a file edited after the
 study was checked is refused rather than silently mixed. Its content hash is part of every run's
@@ -17,11 +17,14 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.util
+import inspect
 import sys
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
+
+import jax.numpy as jnp
 
 from heurl.errors import ConfigError
 from heurl.heuristics.shaping import PotentialShaping
@@ -30,6 +33,7 @@ from heurl.heuristics.transition_reward import TransitionReward
 from heurl.hyperparameters import param
 from heurl.parsing import parse_dataclass, suggest
 
+SIGNATURES = {"potential": ("obs",), "reward": ("obs", "action", "next_obs")}  # how each kind calls it
 _modules: dict[tuple[str, str], object] = {}  # (resolved path, sha256) -> module, in this process
 
 
@@ -107,8 +111,18 @@ class PythonHeuristic:
                               suggest(self.function, public))
         if not callable(function):
             raise ConfigError(f"{field}.function", f"{self.function!r} in {self.file} is not a function")
+        expected = SIGNATURES[self.kind]
+        try:
+            inspect.signature(function).bind(*expected)
+        except TypeError:
+            raise ConfigError(f"{field}.function", f"{self.function}{inspect.signature(function)} in {self.file} "
+                              f"cannot be called as {self.function}({', '.join(expected)})",
+                              f"kind: {self.kind} calls it with ({', '.join(expected)})") from None
+        except ValueError:  # a builtin without a signature: its call will say
+            pass
+        # an integer-valued result (a count of cells, say) is a float32 term as every other
         if self.kind == "reward":
-            return TransitionReward(lambda state, next_state: function(state.obs, next_state.action,
-                                                                       next_state.obs))
-        return PotentialShaping(potential=lambda state: function(state.obs), on_route=never_on_route,
-                                terminal_potential=self.terminal_potential)
+            return TransitionReward(lambda state, next_state: jnp.asarray(
+                function(state.obs, next_state.action, next_state.obs), jnp.float32))
+        return PotentialShaping(potential=lambda state: jnp.asarray(function(state.obs), jnp.float32),
+                                on_route=never_on_route, terminal_potential=self.terminal_potential)

@@ -221,6 +221,8 @@ def heuristic_text(heuristic) -> str:
         if len(text) > 60:  # a table of values, a file's hash
             text = f"({len(value)} entries)" if isinstance(value, (tuple, list, dict)) else text[:20] + "..."
         shown.append(f"{f.name} {text}")
+    if getattr(heuristic, "term_scale", 1.0) != 1.0:
+        shown.append(f"scale {heuristic.term_scale:g}")
     return f"`{heuristic.name}`" + (f" ({', '.join(shown)})" if shown else "")
 
 

@@ -10,6 +10,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -21,6 +22,7 @@ from heurl.envs.protocol_check import check_environment
 from heurl.errors import ConfigError, shown
 from heurl.heuristics.checks import check_heuristic
 from heurl.heuristics.registry import HEURISTICS, parse_heuristic
+from heurl.heuristics.scaled import ScaledHeuristic
 from heurl.hyperparameters import param
 from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
 from heurl.study import limits
@@ -276,13 +278,30 @@ def config_for(entry: AlgorithmEntry, task: TaskSpec, where: str = "hyperparamet
 
 
 def heuristic_for(spec, env, env_spec: EnvSpec, where: str = "heuristic"):
-    return spec.build(env, env_spec.options, where)
+    """The heuristic ``spec`` builds for ``env``, times its ``heuristic.scale`` (``term_scale``)."""
+    built = spec.build(env, env_spec.options, where)
+    scale = getattr(spec, "term_scale", 1.0)
+    return built if scale == 1.0 else ScaledHeuristic(built, scale)
 
 
 def _parse_heuristic(data, where: str, folder: str | None):
+    """The heuristic's spec. ``scale`` multiplies any heuristic's term (``term_scale``; 1: as written),
+    except where the heuristic has a ``scale`` option of its own, which says the same for it
+    (mountain_car_energy, acrobot_height)."""
+    scale = 1.0
     if isinstance(data, dict) and "name" in data:
         parse_value(str, data["name"], f"{where}.name")  # before the registry looks it up
-    return parse_heuristic(data, where, folder)
+        own = HEURISTICS.get(data["name"])
+        if "scale" in data and not (own and "scale" in {f.name for f in dataclasses.fields(own)}):
+            data = dict(data)
+            scale = parse_value(float, data.pop("scale"), f"{where}.scale")
+            if not math.isfinite(scale):
+                raise ConfigError(f"{where}.scale", f"{scale} is not a finite number",
+                                  "give the factor the heuristic's term is multiplied by, e.g. 0.5")
+    spec = parse_heuristic(data, where, folder)
+    # Not a field, as folder: it enters a run's identity only where it is not 1 (plan._run_id)
+    object.__setattr__(spec, "term_scale", float(scale))
+    return spec
 
 
 def _parse_name(value, where: str) -> str:

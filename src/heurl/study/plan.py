@@ -126,10 +126,17 @@ def plan_chunks(study: StudyConfig, runs: list[RunSpec]) -> list[Chunk]:
 
 def _run_id(task: TaskSpec, entry: AlgorithmEntry, config, condition: Condition, seed: int) -> str:
     identity = dict(task=task.name, env=dict(name=task.env.name, options=task.env.options),
-                    heuristic=dataclasses.asdict(task.heuristic),
+                    heuristic=_heuristic_identity(task.heuristic),
                     algorithm=entry.name, label=entry.label, config=dataclasses.asdict(config),
                     condition=dataclasses.asdict(condition), seed=seed)
     return hashlib.sha256(json.dumps(_jsonable(identity), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _heuristic_identity(heuristic) -> dict:
+    """The heuristic's fields, and its ``heuristic.scale`` where it is not 1 (ids from before it stay)."""
+    identity = dataclasses.asdict(heuristic)
+    scale = getattr(heuristic, "term_scale", 1.0)
+    return identity if scale == 1.0 else {**identity, "scale": scale}
 
 
 def _jsonable(value):
