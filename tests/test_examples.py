@@ -30,6 +30,31 @@ def test_the_guide_shows_the_example_files_as_they_are():
         assert (EXAMPLE / name).read_text() in blocks, f"docs/extending.md has an old copy of {name}"
 
 
+def test_the_guide_walks_the_taxi_example_as_it_is():
+    guide = (ROOT / "docs" / "extending.md").read_text()
+    blocks = re.findall(r"```(?:python|yaml)\n(.*?)```", guide, re.S)
+    for name in ("taxi_heuristic.py", "study.yaml"):
+        assert (ROOT / "examples" / "taxi" / name).read_text() in blocks, f"docs/extending.md: old {name}"
+
+
+def test_the_taxi_example_goes_from_study_file_to_report_from_anywhere(tmp_path):
+    study = ROOT / "examples" / "taxi" / "study.yaml"
+    out = tmp_path / "results"
+    check = heurl("study", "check", str(study), "--no-estimate", cwd=tmp_path)
+    assert check.returncode == 0, check.stderr
+    assert check.stdout.startswith("taxi: 12 runs in 1 compiled chunks")
+    run = heurl("study", "run", str(study), "--out", str(out), "--no-progress", "--scale", "0.01", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    for command in (("study", "status", str(out)), ("study", "report", str(out))):
+        done = heurl(*command, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    text = (out / "report.md").read_text()
+    assert text.startswith("# taxi\n\nHow far does Q-learning tolerate a wall-blind distance potential")
+    assert "heuristic: `python` (" in text and "scale 0.5" in text
+    assert "heuristic route" not in text and "paper: unstable" not in text
+    assert "![Q-learning across conditions](figures/by_algorithm_success_rate_Q-learning.png)" in text
+
+
 def test_the_example_trains_and_reports_through_the_cli(tmp_path):
     out = tmp_path / "results"
     run = heurl("study", "run", str(EXAMPLE / "study.yaml"), "--out", str(out), "--no-progress", cwd=tmp_path)
@@ -40,7 +65,9 @@ def test_the_example_trains_and_reports_through_the_cli(tmp_path):
     text = (out / "report.md").read_text()
     assert "Runs stored: 18 of 18." in text
     rows = [line.split("|")[1:-1] for line in text.splitlines() if line.startswith("| Expected SARSA |")]
-    tolerance, routes = ([r for r in rows if len(r) == n] for n in (9, 7))  # one row per condition each
+    # one row per condition each; the python heuristic has no route, so no route columns
+    tolerance, routes = ([r for r in rows if len(r) == n] for n in (9, 5))
+    assert "heuristic route" not in text
     assert [r[1].strip() for r in tolerance] == [r[1].strip() for r in routes] == ["no heuristic", "e=0", "e=0.5"]
     assert float(routes[1][3]) > 0.5  # Expected SARSA learns the corridor with the error-free heuristic
     again = heurl("study", "run", str(EXAMPLE / "study.yaml"), "--out", str(out), "--no-progress")
