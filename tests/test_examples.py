@@ -43,7 +43,8 @@ def test_the_taxi_example_goes_from_study_file_to_report_from_anywhere(tmp_path)
     check = heurl("study", "check", str(study), "--no-estimate", cwd=tmp_path)
     assert check.returncode == 0, check.stderr
     assert check.stdout.startswith("taxi: 12 runs in 1 compiled chunks")
-    run = heurl("study", "run", str(study), "--out", str(out), "--no-progress", "--scale", "0.01", cwd=tmp_path)
+    run = heurl("study", "run", str(study), "--out", str(out), "--no-progress", "--scale", "0.01",
+                cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     for command in (("study", "status", str(out)), ("study", "report", str(out))):
         done = heurl(*command, cwd=tmp_path)

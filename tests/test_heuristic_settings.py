@@ -42,8 +42,8 @@ def test_scale_multiplies_any_heuristic_term_and_only_a_scaled_run_changes_its_i
 def test_a_heuristic_with_its_own_scale_keeps_it():
     energy = {"name": "mountain_car_energy"}
     env = {"name": "gymnax", "id": "MountainCar-v0"}
-    default, halved = (parse_study(dict(name="t", env=env, heuristic=h, algorithms=[{"name": "ppo"}], seeds=1))
-                       for h in (energy, {**energy, "scale": 50.0}))
+    default, halved = (parse_study(dict(name="t", env=env, heuristic=h, algorithms=[{"name": "ppo"}],
+                                        seeds=1)) for h in (energy, {**energy, "scale": 50.0}))
     assert (default.tasks[0].heuristic.scale, halved.tasks[0].heuristic.scale) == (100.0, 50.0)
     assert halved.tasks[0].heuristic.term_scale == 1.0  # not applied twice
     np.testing.assert_allclose(terms(halved), 0.5 * terms(default), rtol=1e-5)

@@ -37,7 +37,8 @@ class Walk:
         cell = jnp.clip(state.cell + 2 * action - 1, 0, self.n - 1)
         time = state.time + 1
         goal = cell == self.n - 1
-        return cell, S(cell, time), goal.astype(jnp.float32), goal, time >= self.max_episode_steps, {"success": goal}
+        done = time >= self.max_episode_steps
+        return cell, S(cell, time), goal.astype(jnp.float32), goal, done, {"success": goal}
 
     def render_frame(self, state):
         """The episode's picture: a grey level per cell."""
@@ -56,7 +57,8 @@ class Cart:
         time = state.time + 1
         goal = x >= 1.0
         obs = jnp.stack([x, jnp.float32(0.0)])
-        return obs, S(x, time), goal.astype(jnp.float32), goal, time >= self.max_episode_steps, {"success": goal}
+        done = time >= self.max_episode_steps
+        return obs, S(x, time), goal.astype(jnp.float32), goal, done, {"success": goal}
 '''
 HEURISTICS = '''
 import jax.numpy as jnp
@@ -96,22 +98,23 @@ DISCRETE = {
     "gymnasium potential_table": (GYM, {"name": "potential_table", "values": [0.0] * 48}, False),
     "gymnasium python potential": (GYM, POTENTIAL, False),
     "gymnasium python reward": (GYM, REWARD, False),
-    "user potential_table": (WALK, {"name": "potential_table", "values": [0, 1, 2, 3, 4], "route": [4]}, True),
+    "user potential_table": (WALK, {"name": "potential_table", "values": [0, 1, 2, 3, 4], "route": [4]},
+                             True),
     "user python reward": (WALK, REWARD, False),
     "user factory": (WALK, FACTORY, True),
 }
 BOX = {
-    "gymnax mountain_car_energy": ({"name": "gymnax", "id": "MountainCar-v0"}, {"name": "mountain_car_energy"},
-                                   False),
+    "gymnax mountain_car_energy": ({"name": "gymnax", "id": "MountainCar-v0"},
+                                   {"name": "mountain_car_energy"}, False),
     "gymnax acrobot_height": ({"name": "gymnax", "id": "Acrobot-v1"}, {"name": "acrobot_height"}, False),
     "gymnax python potential": ({"name": "gymnax", "id": "CartPole-v1"},
                                 {**POTENTIAL, "function": "phi_vector"}, False),
     "gymnax python reward": ({"name": "gymnax", "id": "CartPole-v1"}, REWARD, False),
     "user python reward (Box)": ({"name": "user_env:Cart"}, REWARD, False),
 }
-MAZE = {"own region": ({"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20}, {"name": "region"}, True),
-        "own designed": ({"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20},
-                         {"name": "designed", "design": "progress"}, False)}
+MAZE_ENV = {"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20}
+MAZE = {"own region": (MAZE_ENV, {"name": "region"}, True),
+        "own designed": (MAZE_ENV, {"name": "designed", "design": "progress"}, False)}
 TASKS = {"discrete": DISCRETE, "box": BOX, "maze": MAZE}
 ALGORITHMS = {  # the cheapest learner each kind of task takes
     "discrete": [{"name": "qlearning", "hyperparameters": {"episodes": 20, "eval_every": 10}}],
@@ -138,8 +141,10 @@ def reported(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(request.param)
     (folder / "user_env.py").write_text(USER_ENV)
     (folder / "heuristics.py").write_text(HEURISTICS)
-    study = dict(name=f"every {request.param} combination", description="Each heuristic kind on each env source.",
-                 tasks=[dict(name=name, env=env, heuristic=heuristic) for name, (env, heuristic, _) in tasks.items()],
+    study = dict(name=f"every {request.param} combination",
+                 description="Each heuristic kind on each env source.",
+                 tasks=[dict(name=name, env=env, heuristic=heuristic)
+                        for name, (env, heuristic, _) in tasks.items()],
                  corruption={"error_rates": [0.3], "no_heuristic_baseline": False}, seeds=1,
                  evaluation={"episodes": 2}, algorithms=ALGORITHMS[request.param])
     (folder / "study.yaml").write_text(yaml.safe_dump(study, sort_keys=False))
@@ -162,11 +167,13 @@ def test_every_heuristic_kind_on_every_env_source_gets_its_report(reported):
     tasks, out, text, _ = reported
     by_task = sections(text)
     assert set(by_task) == set(tasks)
-    assert text.startswith(f"# {StudyResults.load(out).study.name}\n\nEach heuristic kind on each env source.")
+    name = StudyResults.load(out).study.name
+    assert text.startswith(f"# {name}\n\nEach heuristic kind on each env source.")
     for name, (env, heuristic, route) in tasks.items():
         body = by_task[name]
         assert f"heuristic: `{heuristic['name']}`" in body, name
-        header = next(line for line in body.splitlines() if line.startswith("| algorithm | condition | runs | success |"))
+        header = next(line for line in body.splitlines()
+                      if line.startswith("| algorithm | condition | runs | success |"))
         assert ("heuristic route" in header) == route, name
         assert ("Routes at the final evaluation" in body) == route, name
         assert "paper: unstable" not in body  # the paper ran none of these tasks

@@ -117,8 +117,8 @@ def train(algorithm: str, env: str | Mapping, heuristic: Mapping | None = None, 
     """Train one run, as a study trains it: ``env`` is a name or a study's ``env`` mapping, ``heuristic`` a
     study's ``heuristic`` mapping (None: none), ``config`` the algorithm's hyperparameters."""
     env_spec = study_config._parse_env({"name": env} if isinstance(env, str) else dict(env))
-    heuristic_spec = study_config._parse_heuristic(dict(heuristic) if heuristic is not None else {"name": "none"},
-                                                   "heuristic", None)
+    heuristic_spec = study_config._parse_heuristic(
+        dict(heuristic) if heuristic is not None else {"name": "none"}, "heuristic", None)
     config = checked_config(algorithm, config)
     for name, rate in (("error_rate", error_rate), ("noise_rate", noise_rate)):
         if not 0.0 <= rate <= 1.0:

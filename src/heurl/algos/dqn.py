@@ -81,7 +81,8 @@ class DQNConfig(EpisodeBudget):
     learning_starts: int = param(10_000, within=(0, None), doc="steps before the first gradient step")
     train_frequency: int = param(10, within=(1, None), doc="steps per gradient step")
     heuristic_at: Literal["collect", "replay"] = param(
-        "collect", doc="collect: store the corrupted shaped reward; replay: redraw the corruption at every replay")
+        "collect", doc="collect: store the corrupted shaped reward; replay: redraw its corruption at each "
+        "replay")
 
     def check(self) -> None:
         super().check()

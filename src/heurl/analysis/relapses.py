@@ -46,6 +46,6 @@ def relapsed_runs(results: StudyResults, task: str) -> list[Relapse]:
                 if np.isfinite(scores.learning_time[i]) and scores.final[i] < spec.relapse_below:
                     best = int(np.argmax(success[i]))
                     x = np.asarray(results.stored[run.run_id].arrays["eval/x"]).reshape(-1)[best]
-                    found.append(Relapse(label, condition.label, run.seed, run.run_id, float(success[i, best]),
-                                         int(x), float(scores.final[i])))
+                    found.append(Relapse(label, condition.label, run.seed, run.run_id,
+                                         float(success[i, best]), int(x), float(scores.final[i])))
     return found

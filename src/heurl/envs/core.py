@@ -42,9 +42,13 @@ Optional, and what happens without
 - ``state.ball_xy`` (a (2,) position): PPO, SAC, HEPO and HEPO-SAC record evaluation paths
   (``eval/path``...) from it; without it no paths are recorded and the report has no trajectories.
   The trajectory figure also needs the environment's ``maze_map`` (Point Maze's walls).
-- Visit heatmaps on the map are drawn for heurl's ``FrozenLake`` (from the learners' ``*/visits``
-  counts over ``Discrete`` observations); for other tasks the report has tables and learning curves.
+- ``desc`` (the map as rows of letters ``S F H G``, the observation ``row * ncol + col``): the report
+  draws visit heatmaps on it (from the learners' ``*/visits`` counts over ``Discrete`` observations);
+  without it the report has tables and learning curves.
 - ``nrow`` and ``ncol``: a ``potential_table`` given as a grid is checked against them.
+- ``render_frame(state) -> RGB array`` (one size for every state): ``heurl policy render`` shows the
+  episode in these frames; without it (and without a map) it draws a timeline of the observations,
+  actions and rewards.
 """
 
 from __future__ import annotations

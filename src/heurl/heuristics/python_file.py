@@ -5,11 +5,12 @@ The file holds a ``jax.numpy`` function, as a person or a language model would w
     kind: potential   def potential(obs): ...                 -> Phi; shaped as gamma Phi(s') - Phi(s)
     kind: reward      def reward(obs, action, next_obs): ...   -> H, an additive heuristic reward
 
-for one transition (heurl vmaps it), returning one number (an integer is cast to float32). ``file`` is relative to the study file's
-folder. The file is imported in the study's own process only, and its top-level code runs once per
-process: modules are kept by path and content hash (``load_module``), and a file edited after the
-study was checked is refused rather than silently mixed. Its content hash is part of every run's
-identity, so editing the heuristic makes new runs instead of reusing stored ones.
+for one transition (heurl vmaps it), returning one number (an integer is cast to float32). ``file`` is
+relative to the study file's folder. The file is imported in the study's own process only, and its
+top-level code runs once per process: modules are kept by path and content hash (``load_module``),
+and a file edited after the study was checked is refused rather than silently mixed. Its content hash
+is part of every run's identity, so editing the heuristic makes new runs instead of reusing stored
+ones.
 """
 
 from __future__ import annotations
@@ -115,7 +116,8 @@ class PythonHeuristic:
         try:
             inspect.signature(function).bind(*expected)
         except TypeError:
-            raise ConfigError(f"{field}.function", f"{self.function}{inspect.signature(function)} in {self.file} "
+            raise ConfigError(f"{field}.function",
+                              f"{self.function}{inspect.signature(function)} in {self.file} "
                               f"cannot be called as {self.function}({', '.join(expected)})",
                               f"kind: {self.kind} calls it with ({', '.join(expected)})") from None
         except ValueError:  # a builtin without a signature: its call will say

@@ -72,7 +72,8 @@ def rendered_episode(run: StoredRun, which: str = "final",
     policy = policy_of(run, env, which)
     position = picture_position(getattr(env, "unwrapped", env))  # a potential_table's ObservedEnv too
     totals, path = jax.jit(lambda k: policy_episodes.play_episode(
-        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(episode_key(run, which, seed))
+        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(
+        episode_key(run, which, seed))
     totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
     steps = int(totals["length"])
     return (None if path is None else np.asarray(path)[:steps + 1]), totals
@@ -228,7 +229,8 @@ def timeline_frames(run: StoredRun, episode: Episode, which: str) -> list[np.nda
             for c in range(min(components, MAX_COMPONENTS)):
                 axes[0].plot(x, observations[:t + 1, c], label=f"obs[{c}]")
             axes[0].legend(fontsize=6, loc="upper left", ncol=min(4, components))
-            axes[0].set_ylabel("observation" + (f" (first {MAX_COMPONENTS})" if components > MAX_COMPONENTS else ""))
+            axes[0].set_ylabel("observation"
+                               + (f" (first {MAX_COMPONENTS})" if components > MAX_COMPONENTS else ""))
         for c in range(min(actions.shape[1], MAX_COMPONENTS)):
             axes[1].step(x[1:], actions[1:t + 1, c], where="post", marker=".", ms=3)
         axes[1].set_ylabel("action")
@@ -245,7 +247,8 @@ def timeline_frames(run: StoredRun, episode: Episode, which: str) -> list[np.nda
             pad = 0.05 * (high - low) or 0.5
             ax.set_ylim(low - pad, high + pad)
         axes[0].set_title(f"{run.spec.label}, {run.spec.condition.label}, seed {run.spec.seed}\n"
-                          f"{which} policy, step {t}/{steps}, return {float(np.sum(episode.rewards[1:t + 1])):.3g}"
+                          f"{which} policy, step {t}/{steps}, "
+                          f"return {float(np.sum(episode.rewards[1:t + 1])):.3g}"
                           + (f": {outcome}" if t == steps else ""), fontsize=8)
         fig.tight_layout()
         fig.canvas.draw()
@@ -287,7 +290,8 @@ def render_policy(directory: str | Path, run_id: str, out: str | Path, which: st
         images = frames(run, path, totals, which)
     else:
         episode = recorded_episode(run, which, seed)
-        images = own_frames(env, episode) if episode.states is not None else timeline_frames(run, episode, which)
+        images = (own_frames(env, episode) if episode.states is not None
+                  else timeline_frames(run, episode, which))
     suffix = out.suffix.lower()
     if suffix == ".png":
         return atomic_write_bytes(out, iio.imwrite("<bytes>", images[-1], extension=".png"))

@@ -26,7 +26,8 @@ from heurl.study.store import ResultStore
 # Table 1 of "Navigating Errors" as printed: (unstable above, untenable from about).
 PAPER_TABLE_1 = {"qlearning": (0.35, 0.4), "dqn": (0.1, 0.3), "sac": (0.2, 0.3), "ppo": (0.3, 0.4)}
 # The experiment behind each of its rows: (environment, map, heuristic).
-PAPER_SETUPS = {"qlearning": ("FrozenLake", "FL-A", "path_potential"), "dqn": ("FrozenLake", "FL-A", "path_potential"),
+PAPER_SETUPS = {"qlearning": ("FrozenLake", "FL-A", "path_potential"),
+                "dqn": ("FrozenLake", "FL-A", "path_potential"),
                 "sac": ("PointMaze", "PM-A", "region"), "ppo": ("PointMaze", "PM-A", "region")}
 DEFAULT_MAPS = {"FrozenLake": ("desc", "FL-A"), "PointMaze": ("maze_map", "PM-A")}  # without a map option
 
@@ -82,23 +83,24 @@ def route_rows(results: StudyResults, task: str, prefix: str = "eval", with_rout
             last = lambda name: results.series(label, condition, f"{prefix}/{name}", task).reshape(  # noqa: E731
                 len(success), -1)[:, -1]
             length, solved = last("length"), success == 1.0
-            routes = [float(last("route_heuristic").mean()), float(last("route_other").mean())] if with_route else []
+            routes = ([float(last("route_heuristic").mean()), float(last("route_other").mean())]
+                      if with_route else [])
             rows.append([label, condition.label, len(success), float(success.mean()), *routes,
                          float(np.median(length[solved])) if solved.any() else None])
     return rows
 
 
 def route_header(with_route: bool) -> list[str]:
-    return ["algorithm", "condition", "runs", "success", *(["heuristic route", "other route"] if with_route else []),
-            "median length (solved seeds)"]
+    routes = ["heuristic route", "other route"] if with_route else []
+    return ["algorithm", "condition", "runs", "success", *routes, "median length (solved seeds)"]
 
 
 def _route_tables(results: StudyResults, task: str, with_route: bool) -> list[str]:
     header = route_header(with_route)
     final = route_rows(results, task, with_route=with_route)
     parts = ["Evaluation episodes use the greedy (or mean) action"
-             + ("; an episode follows the heuristic route if it succeeds and keeps to the states the heuristic "
-                "recommends." if with_route else "."), "", table(header, final)]
+             + ("; an episode follows the heuristic route if it succeeds and keeps to the states the "
+                "heuristic recommends." if with_route else "."), "", table(header, final)]
     shown = [final]
     for prefix, title in (("test_stochastic", "Test episodes, stochastic policy"),
                           ("test_mean", "Test episodes, mean action")):
@@ -129,7 +131,8 @@ def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], pap
               f"itself random: in brackets the range of the thresholds over {reps} resamples of the seeds of "
               f"every cell, covering {spec.confidence:.0%} of them, and how many resamples agree with the "
               "point value (\"none\": no tested e was labelled)."
-              + (" The paper's Table 1 stands beside the algorithms it ran on this task." if paper else ""), ""]
+              + (" The paper's Table 1 stands beside the algorithms it ran on this task." if paper else ""),
+              ""]
     summary = []
     for t in measured:
         values = paper.get(t.algorithm)
@@ -158,9 +161,10 @@ def _tolerance_section(rows: list[ToleranceRow], measured: list[Thresholds], pap
 def _relapse_section(results: StudyResults, task: str, level: str) -> list[str]:
     spec = results.study.analysis
     relapses = relapsed_runs(results, task)
-    definition = (f"A run relapsed if its evaluation success reached {spec.learned_at:g} (`analysis.learned_at`) "
-                  f"at some checkpoint and its final score (the last {spec.final_fraction:.0%} of checkpoints, "
-                  f"`analysis.final_fraction`) is below {spec.relapse_below:g} (`analysis.relapse_below`)")
+    definition = (f"A run relapsed if its evaluation success reached {spec.learned_at:g} "
+                  "(`analysis.learned_at`) at some checkpoint and its final score (the last "
+                  f"{spec.final_fraction:.0%} of checkpoints, `analysis.final_fraction`) is below "
+                  f"{spec.relapse_below:g} (`analysis.relapse_below`)")
     if not relapses:
         return ["", f"{level} Relapses", "", f"No run relapsed. {definition}."]
     rows = [[r.label, r.condition, r.seed, f"`{r.run_id}`", f"{r.peak:.2f} at {r.peak_x}", r.final]
@@ -181,8 +185,8 @@ def _learning_curves(results: StudyResults, task: str, directory: Path, level: s
         f"[{c.label}]({p.relative_to(directory)})" for c, p in zip(results.conditions, curves[1:])))
     if len(results.conditions) > 1:
         by_algorithm = algorithm_curves(results, figures, task)
-        parts += ["", "Per algorithm, every condition on one figure: how far it tolerates the heuristic's errors.",
-                  ""]
+        parts += ["", "Per algorithm, every condition on one figure: how far it tolerates the heuristic's "
+                  "errors.", ""]
         parts += [f"![{label} across conditions]({path.relative_to(directory)})"
                   for label, path in by_algorithm.items()]
     return parts
