@@ -176,7 +176,8 @@ def test_every_heuristic_kind_on_every_env_source_gets_its_report(reported):
                       if line.startswith("| algorithm | condition | runs | success |"))
         assert ("heuristic route" in header) == route, name
         assert ("Routes at the final evaluation" in body) == route, name
-        assert "paper: unstable" not in body  # the paper ran none of these tasks
+        # the paper ran only PPO on PM-A with the region heuristic of these
+        assert ("paper: unstable" in body) == (name == "own region"), name
         assert ("Visited cells" in body) == (env.get("name") == "FrozenLake"), name
         if env.get("name") != "PointMaze":  # trajectories need a maze (and recorded paths)
             assert "Trajectories" not in body, name
