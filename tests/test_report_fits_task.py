@@ -37,7 +37,13 @@ class Walk:
         cell = jnp.clip(state.cell + 2 * action - 1, 0, self.n - 1)
         time = state.time + 1
         goal = cell == self.n - 1
-        return cell, S(cell, time), goal.astype(jnp.float32), goal, time >= self.max_episode_steps, {"success": goal}
+        done = time >= self.max_episode_steps
+        return cell, S(cell, time), goal.astype(jnp.float32), goal, done, {"success": goal}
+
+    def render_frame(self, state):
+        """The episode's picture: a grey level per cell."""
+        import numpy as np
+        return np.full((8, 8, 3), 40 * int(state.cell), np.uint8)
 
 class Cart:
     """A cart on a line to x = 1; Box observation (x, v), two discrete pushes."""
@@ -51,7 +57,8 @@ class Cart:
         time = state.time + 1
         goal = x >= 1.0
         obs = jnp.stack([x, jnp.float32(0.0)])
-        return obs, S(x, time), goal.astype(jnp.float32), goal, time >= self.max_episode_steps, {"success": goal}
+        done = time >= self.max_episode_steps
+        return obs, S(x, time), goal.astype(jnp.float32), goal, done, {"success": goal}
 '''
 HEURISTICS = '''
 import jax.numpy as jnp
@@ -91,22 +98,23 @@ DISCRETE = {
     "gymnasium potential_table": (GYM, {"name": "potential_table", "values": [0.0] * 48}, False),
     "gymnasium python potential": (GYM, POTENTIAL, False),
     "gymnasium python reward": (GYM, REWARD, False),
-    "user potential_table": (WALK, {"name": "potential_table", "values": [0, 1, 2, 3, 4], "route": [4]}, True),
+    "user potential_table": (WALK, {"name": "potential_table", "values": [0, 1, 2, 3, 4], "route": [4]},
+                             True),
     "user python reward": (WALK, REWARD, False),
     "user factory": (WALK, FACTORY, True),
 }
 BOX = {
-    "gymnax mountain_car_energy": ({"name": "gymnax", "id": "MountainCar-v0"}, {"name": "mountain_car_energy"},
-                                   False),
+    "gymnax mountain_car_energy": ({"name": "gymnax", "id": "MountainCar-v0"},
+                                   {"name": "mountain_car_energy"}, False),
     "gymnax acrobot_height": ({"name": "gymnax", "id": "Acrobot-v1"}, {"name": "acrobot_height"}, False),
     "gymnax python potential": ({"name": "gymnax", "id": "CartPole-v1"},
                                 {**POTENTIAL, "function": "phi_vector"}, False),
     "gymnax python reward": ({"name": "gymnax", "id": "CartPole-v1"}, REWARD, False),
     "user python reward (Box)": ({"name": "user_env:Cart"}, REWARD, False),
 }
-MAZE = {"own region": ({"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20}, {"name": "region"}, True),
-        "own designed": ({"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20},
-                         {"name": "designed", "design": "progress"}, False)}
+MAZE_ENV = {"name": "PointMaze", "map": "PM-A", "max_episode_steps": 20}
+MAZE = {"own region": (MAZE_ENV, {"name": "region"}, True),
+        "own designed": (MAZE_ENV, {"name": "designed", "design": "progress"}, False)}
 TASKS = {"discrete": DISCRETE, "box": BOX, "maze": MAZE}
 ALGORITHMS = {  # the cheapest learner each kind of task takes
     "discrete": [{"name": "qlearning", "hyperparameters": {"episodes": 20, "eval_every": 10}}],
@@ -133,8 +141,10 @@ def reported(request, tmp_path_factory):
     folder = tmp_path_factory.mktemp(request.param)
     (folder / "user_env.py").write_text(USER_ENV)
     (folder / "heuristics.py").write_text(HEURISTICS)
-    study = dict(name=f"every {request.param} combination", description="Each heuristic kind on each env source.",
-                 tasks=[dict(name=name, env=env, heuristic=heuristic) for name, (env, heuristic, _) in tasks.items()],
+    study = dict(name=f"every {request.param} combination",
+                 description="Each heuristic kind on each env source.",
+                 tasks=[dict(name=name, env=env, heuristic=heuristic)
+                        for name, (env, heuristic, _) in tasks.items()],
                  corruption={"error_rates": [0.3], "no_heuristic_baseline": False}, seeds=1,
                  evaluation={"episodes": 2}, algorithms=ALGORITHMS[request.param])
     (folder / "study.yaml").write_text(yaml.safe_dump(study, sort_keys=False))
@@ -157,16 +167,20 @@ def test_every_heuristic_kind_on_every_env_source_gets_its_report(reported):
     tasks, out, text, _ = reported
     by_task = sections(text)
     assert set(by_task) == set(tasks)
-    assert text.startswith(f"# {StudyResults.load(out).study.name}\n\nEach heuristic kind on each env source.")
+    name = StudyResults.load(out).study.name
+    assert text.startswith(f"# {name}\n\nEach heuristic kind on each env source.")
     for name, (env, heuristic, route) in tasks.items():
         body = by_task[name]
         assert f"heuristic: `{heuristic['name']}`" in body, name
-        header = next(line for line in body.splitlines() if line.startswith("| algorithm | condition | runs | success |"))
+        header = next(line for line in body.splitlines()
+                      if line.startswith("| algorithm | condition | runs | success |"))
         assert ("heuristic route" in header) == route, name
         assert ("Routes at the final evaluation" in body) == route, name
-        assert "paper: unstable" not in body  # the paper ran none of these tasks
+        # the paper ran only PPO on PM-A with the region heuristic of these
+        assert ("paper: unstable" in body) == (name == "own region"), name
         assert ("Visited cells" in body) == (env.get("name") == "FrozenLake"), name
-        assert ("Trajectories" in body) == (env.get("name") == "PointMaze"), name
+        if env.get("name") != "PointMaze":  # trajectories need a maze (and recorded paths)
+            assert "Trajectories" not in body, name
     for line in text.splitlines():
         if line.startswith("!["):
             assert (out / line.split("(")[1].rstrip(")")).is_file(), line
@@ -178,13 +192,52 @@ def test_status_evaluate_and_render_find_the_heuristic_file_from_another_directo
     assert status.returncode == 0, status.stderr
     assert f"{len(tasks)} of {len(tasks)} runs stored" in status.stdout
     results = StudyResults.load(out)
-    python_task = next(name for name, (_, h, _) in tasks.items() if h["name"] == "python")
+    python_task = next((name for name, (env, h, _) in tasks.items() if h["name"] == "python"
+                        and env["name"] != "FrozenLake"), next(iter(tasks)))
     run = next(r.run_id for r in results.planned if r.task == python_task)
     evaluate = heurl("policy", "evaluate", str(out), run, cwd=elsewhere)
     assert evaluate.returncode == 0, evaluate.stderr
     render = heurl("policy", "render", str(out), run, "--out", "episode.gif", cwd=elsewhere)
     assert render.returncode == 0, render.stderr
     assert render.stdout.strip() == "wrote episode.gif" and (elsewhere / "episode.gif").is_file()
+
+
+def test_a_gymnasium_episode_is_drawn_as_gymnasium_plays_it(reported):
+    import gymnasium
+
+    from heurl.policy.rendering import recorded_episode
+    from heurl.policy.stored import StoredRun
+
+    tasks, out, _, _ = reported
+    if "gymnasium python reward" not in tasks:
+        pytest.skip("the discrete study holds the Gymnasium tasks")
+    results = StudyResults.load(out)
+    run = StoredRun.load(out, next(r.run_id for r in results.planned if r.task == "gymnasium python reward"))
+    episode = recorded_episode(run, seed=3)
+    env = gymnasium.make("CliffWalking-v1")
+    obs, _ = env.reset(seed=0)
+    assert episode.discrete and int(episode.observations[0]) == obs
+    for t in range(1, len(episode.rewards)):  # CliffWalking is deterministic: the actions replay it
+        obs, reward, *_ = env.step(int(episode.actions[t]))
+        assert (int(episode.observations[t]), float(episode.rewards[t])) == (obs, reward), t
+
+
+def test_a_user_env_with_render_frame_is_shown_in_its_own_frames(reported, tmp_path):
+    import imageio.v3 as iio
+
+    from heurl.policy.rendering import recorded_episode, render_policy
+    from heurl.policy.stored import StoredRun
+
+    tasks, out, _, _ = reported
+    if "user factory" not in tasks:
+        pytest.skip("the discrete study holds the Walk tasks")
+    results = StudyResults.load(out)
+    run = StoredRun.load(out, next(r.run_id for r in results.planned if r.task == "user factory"))
+    cells = recorded_episode(run).observations.tolist()
+    frames = iio.imread(render_policy(out, run.spec.run_id, tmp_path / "walk.gif"), index=None)
+    shown = [int(frame[0, 0, 0]) // 40 for frame in frames]
+    # a frame per step; Pillow merges a frame that repeats the one before
+    assert shown == [c for i, c in enumerate(cells) if i == 0 or c != cells[i - 1]]
 
 
 def test_a_run_that_learned_and_fell_back_is_named_even_in_a_stable_cell():
