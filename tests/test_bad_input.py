@@ -203,7 +203,8 @@ def test_a_users_own_environment_gets_its_options_type_checked(tmp_path, capsys,
 
     study["env"] = dict(name="MyLake", rows=5.0, note=[1, "a"], colour="blue")
     (tmp_path / "ok.yaml").write_text(yaml.safe_dump(study))
-    assert main(["study", "check", str(tmp_path / "ok.yaml")]) == 0
+    # MyLake exists in this process alone: the estimate's probe trains in a process of its own
+    assert main(["study", "check", str(tmp_path / "ok.yaml"), "--no-estimate"]) == 0
     assert seen == dict(rows=5, note=[1, "a"], extra={"colour": "blue"})
     assert type(seen["rows"]) is int
 
@@ -330,3 +331,12 @@ def test_no_error_rates_beside_the_baseline_plans_the_no_heuristic_runs_alone():
     study = parse_study(changed(QLEARNING, "corruption.error_rates", []))
     runs = plan_runs(study)
     assert runs and not any(r.condition.uses_heuristic for r in runs)
+
+
+def test_a_config_error_raised_in_another_process_arrives_whole():
+    """Workers and the estimate's probe send their refusals back by pickle."""
+    import pickle
+
+    error = pickle.loads(pickle.dumps(ConfigError("env.rows", "expected an integer", "write 5")))
+    assert (error.field, error.problem, error.fix, str(error)) == (
+        "env.rows", "expected an integer", "write 5", "env.rows: expected an integer (write 5)")

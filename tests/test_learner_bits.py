@@ -45,7 +45,7 @@ CASES = {
 }
 # The fast tier keeps one case of each path through the skeleton (discrete episodes, DQN's while loops, PPO's
 # sparse schedule, HEPO's two policies, SAC's blocks and tests); the slow tier has the rest.
-FAST = ("qlearning/FL-A", "dqn/FL-A", "ppo-sparse/FL-A", "hepo-hepo/FL-A", "sac/PM-A")
+FAST = ("qlearning/FL-A", "dqn/FL-A", "ppo-sparse/FL-A")  # hepo and sac: slow (about 55 s of the fast tier)
 # Arrays added since the digests were taken, none of which changes another: the SAC family's stored
 # policies keep their twin critics, for ``value`` (heurl.algos.registry).
 ADDED = re.compile(r"policy/(final|best)/params/q/")

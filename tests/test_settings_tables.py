@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from heurl.algos.registry import ALGORITHMS
+from heurl.algos.registry import ALGORITHMS, BUILTIN
 from heurl.cli import main
 from heurl.errors import ConfigError
 from heurl.settings_tables import settings, with_tables
@@ -18,8 +18,8 @@ DOCS = Path(__file__).parents[1] / "docs" / "studies.md"
 def test_docs_carry_the_tables_the_script_generates():
     text = DOCS.read_text()
     assert with_tables(text) == text, "run: python -m heurl.settings_tables --write docs/studies.md"
-    for name, algo in ALGORITHMS.items():
-        for f in dataclasses.fields(algo.config_class):
+    for name in BUILTIN:
+        for f in dataclasses.fields(ALGORITHMS[name].config_class):
             assert f"| `{f.name}` |" in text, (name, f.name)
 
 

@@ -49,3 +49,7 @@ class ConfigError(ValueError):
         if self.fix:
             message += f" ({self.fix})"
         super().__init__(message)
+
+    def __reduce__(self):
+        # raised in a worker or probe process, it crosses back to the driver by pickle
+        return type(self), (self.field, self.problem, self.fix)

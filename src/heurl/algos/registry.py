@@ -77,6 +77,7 @@ ALGORITHMS: dict[str, Algorithm] = {
     "hepo_sac": Algorithm("hepo_sac", hepo_sac.HEPOSACConfig, hepo_sac.train, "steps", act=sac.act,
                           value=hepo_sac.value),
 }
+BUILTIN = tuple(ALGORITHMS)  # those heurl ships, before any register() or import path adds one
 
 
 def register(algo: Algorithm) -> None:
