@@ -30,13 +30,15 @@ def one_second(monkeypatch):
 @pytest.mark.parametrize("text, line", [(LOOP, 3), (SLEEP, 2)], ids=["a loop", "a sleep"])
 def test_a_heuristic_file_that_never_finishes_importing_is_refused_naming_its_line(text, line, tmp_path,
                                                                                    one_second):
+    before = {name for name in sys.modules if name.startswith("heurl_heuristic_h_")}  # other tests' h.py
     start = time.monotonic()
     with pytest.raises(ConfigError, match=rf"^heuristic.file: h.py did not finish importing in 1 s \(it "
                                           rf"was running line {line} of h.py\) \(fix its top-level code, or "
                                           rf"allow more time with {TIMEOUT_VARIABLE}=SECONDS\)$"):
         python_heuristic(tmp_path, text + PHI)
     assert time.monotonic() - start < 10
-    assert "heurl_heuristic_h_" not in " ".join(sys.modules)  # the half-imported module is not kept
+    kept = {name for name in sys.modules if name.startswith("heurl_heuristic_h_")}
+    assert kept == before  # the half-imported module is not kept
 
 
 def test_the_limit_holds_off_the_main_thread_too(tmp_path, one_second):
