@@ -494,31 +494,53 @@ def test_predictiveness_carries_the_seeds_spread_into_its_interval():
     assert fixed.rho_high < -0.8 < -0.45 <= spread.rho_high
 
 
-def test_a_learned_reference_from_stored_runs_ranks_states_as_the_exact_values_do(tmp_path):
-    """Q-learning trained without heuristic on the corridor (a task whose V* is known), stored, then read
-    back through StoredRun.policy_of("best") and the algorithm's value and act."""
-    from heurl.assess.learned import stored_values
-    from heurl.study.execution.run import run_study
-
-    plain = parse_study(study_data(CORRIDOR, table([0, 2, 1, 0]), baseline=True, episodes=300))
-    run_study(plain, tmp_path, workers=1, progress=False)
-    task = plain.tasks[0]
-    learned = stored_values(tmp_path, "Q", task)
-    assert len(learned.values) == 2  # one per stored seed
-    v_star = optimal_reference(transition_model(task.env.build(), "corridor"), GAMMA).values[:3]
-    for values in learned.values:
-        v = np.asarray(values(jnp.arange(3, dtype=jnp.int32)), float)
-        assert scipy_spearman(v, v_star) > 0.9  # the cells nearer G are worth more, as V* says
-    data = study_data(CORRIDOR, table([0, 2, 1, 0]), baseline=True, episodes=300,
-                      assess={"reference": {"name": "learned", "from": "Q", "states": 64, "outcomes": 1}})
-    (r,) = [x for _, x in assess(parse_study(data), tmp_path).iterrows() if x.label == "study"]
-    # "wrong goal" is against only at state 2 (all 5 of its pairs, see the corridor test); states 0 and 1
-    # agree: the learned reference finds disagreement there, on the states its policies passed through
-    assert 0.0 < r.disagreement < 1.0 and r.disagreement_low < r.disagreement_high
-    assert np.isnan(r.heuristic_policy_value)  # a learned reference has no model to evaluate a policy on
-
-
 def scipy_spearman(x, y):
     import scipy.stats
 
     return scipy.stats.spearmanr(x, y).statistic
+
+
+def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
+    """The learned reference must come from what LABEL's stored runs learned: the same corridor study
+    with a learner that learns (alpha 0.5) and one that cannot (alpha 0: its table stays at 0), each
+    read back as the reference (``from: LABEL``) and set against the exact V* of the corridor's model."""
+    from heurl.assess.learned import stored_values
+    from heurl.study.execution.run import run_study
+    from heurl.study.storage.results import StudyResults
+
+    data = study_data(CORRIDOR, table([0, 2, 1, 0]), baseline=True, episodes=200)
+    learner = data["algorithms"][0]
+    learner["hyperparameters"]["alpha"] = 0.5
+    data["algorithms"].append({**learner, "label": "untrained",
+                               "hyperparameters": {**learner["hyperparameters"], "alpha": 0.0}})
+    data["corruption"]["error_rates"] = []  # the reference needs only the runs without heuristic
+    plain = parse_study(data)
+    run_study(plain, tmp_path, workers=1, progress=False)
+    # read back through StoredRun's best policy and the algorithm's value: one value function per seed,
+    # and the trained ones rank the cells nearer G higher, as V* does
+    task = plain.tasks[0]
+    v_star = optimal_reference(transition_model(task.env.build(), "corridor"), GAMMA).values[:3]
+    critics = stored_values(StudyResults.load(tmp_path), "Q", task)
+    assert len(critics.values) == len(plain.seeds)
+    for values in critics.values:
+        assert scipy_spearman(np.asarray(values(jnp.arange(3, dtype=jnp.int32)), float), v_star) == 1.0
+
+    def wrong_goal(reference, out=None):
+        assessed = dict(data, assess={"reference": reference, "heuristics": [WRONG]})
+        return row(assess(parse_study(assessed), out), "wrong goal")
+
+    learned = {"name": "learned", "states": 96, "outcomes": 1}
+    trained = wrong_goal({**learned, "from": "Q"}, tmp_path)
+    untrained = wrong_goal({**learned, "from": "untrained"}, tmp_path)
+    exact = wrong_goal({"name": "optimal"})  # V* by value iteration (the corridor test: 7/13, 2/3)
+    # The untrained table is 0 everywhere (its greedy policy, ties broken at random, walks at random, so
+    # every cell is drawn), so its Q(s, a) = r + g * 0 differs only where a move enters G:
+    # state 2's right (1) against its three others (0). "Wrong goal" ranks all three of them above right
+    # (left 0.98, stays -0.01, right -1), and its greedy action there (left) is not right: both 1.
+    assert (untrained.disagreement, untrained.action_disagreement) == (1.0, 1.0)
+    # The trained critics rank states 0 < 1 < 2 as V* does, so they count the pairs V* counts and order
+    # them alike: the measures are V*'s up to how often each state was drawn (a third each, about).
+    for measure in ("disagreement", "action_disagreement"):
+        assert abs(trained[measure] - exact[measure]) < 0.1 < abs(untrained[measure] - exact[measure])
+    assert trained.disagreement_low < exact.disagreement < trained.disagreement_high
+    assert np.isnan(trained.heuristic_policy_value)  # a learned reference has no model to evaluate a policy on

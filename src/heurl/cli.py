@@ -225,21 +225,23 @@ def _assess_command(args) -> None:
     """``heurl heuristic assess``: the table printed, and written to ``--csv`` once it is complete."""
     import pandas
 
-    from heurl.assess.assess import assess
+    from heurl.assess.assess import assessment, stored_results
     from heurl.study.file.config import load_study
     from heurl.study.storage.atomic import atomic_write_text
 
-    table = assess(load_study(args.study), args.out)
+    study = load_study(args.study)
+    results = None if args.out is None else stored_results(args.out)  # loaded once, for all that follows
+    table = assessment(study, results)
     with pandas.option_context("display.width", 200, "display.max_columns", None):
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-        if args.out is not None and any(c.startswith("measured_success_") for c in table.columns):
+        if results is not None and any(c.startswith("measured_success_") for c in table.columns):
             from heurl.assess.calibration import prediction_quality
-            from heurl.study.storage.store import STUDY_FILE
 
-            quality = prediction_quality(table, result_folder(str(args.out), STUDY_FILE))
+            quality = prediction_quality(table, results)  # at the stored study's analysis.confidence
             if len(quality):
+                confidence = results.study.analysis.confidence
                 print("\nHow well each measure predicts the measured success over the assessed heuristics "
-                      "(Spearman's rho, bootstrap interval over heuristics and seeds):")
+                      f"(Spearman's rho, {confidence:.0%} bootstrap interval over heuristics and seeds):")
                 print(quality.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     if args.csv:
         atomic_write_text(args.csv, table.to_csv(index=False))

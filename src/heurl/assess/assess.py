@@ -7,6 +7,7 @@ error rates (``error_rate``), then each heuristic of the study's ``assess.heuris
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,6 +65,8 @@ def _exact(study: StudyConfig, task: TaskSpec, spec: AssessSpec) -> list[Assesse
             pending[key] = (run_task.env.observed, heuristic_for(run_task.heuristic, env, run_task.env,
                                                                  "heuristic"), heuristic_params)
         planned.append((condition, key))
+    if not planned:  # a study without heuristic conditions (e.g. only its no-heuristic baseline)
+        return []
     model = transition_model(next(iter(envs.values())), task.name)
     reference = optimal_reference(model, spec.reference.gamma)
     sticks = yardsticks(model, reference, spec.reference.gamma)
@@ -79,8 +82,9 @@ def _exact(study: StudyConfig, task: TaskSpec, spec: AssessSpec) -> list[Assesse
     return rows
 
 
-def measured_rows(study: StudyConfig, out: str | Path | None = None) -> list[Assessed]:
-    """The measures of every heuristic of ``study`` on every task (no placement)."""
+def measured_rows(study: StudyConfig, results=None) -> list[Assessed]:
+    """The measures of every heuristic of ``study`` on every task (no placement); ``results``: the loaded
+    ``StudyResults`` of a stored study, whose runs a learned reference reads."""
     spec = study.assess or AssessSpec()
     rows = []
     for task in study.tasks:
@@ -89,18 +93,21 @@ def measured_rows(study: StudyConfig, out: str | Path | None = None) -> list[Ass
         else:
             from heurl.assess.learned import learned_rows
 
-            rows += learned_rows(study, task, spec, out)
+            rows += learned_rows(study, task, spec, results)
     return rows
 
 
-def _placement(study: StudyConfig, rows: list[Assessed], out: str | Path) -> list[dict]:
-    """Per row, ``predicted_success_<label>`` (+ ``_low``, ``_high``) on the stored study's curves, the
-    algorithm predicted to tolerate it best, and the measured success where the stored study trained it."""
+def _placement(study: StudyConfig, rows: list[Assessed], results) -> list[dict]:
+    """Per row, ``predicted_success_<label>`` (+ ``_low``, ``_high``) on the curves of the stored study
+    (``results``, its ``StudyResults``), the algorithm predicted to tolerate it best, and the measured
+    success where the stored study trained it."""
     from heurl.assess.placement import measured_success, predicted_success, tolerance_curves  # scipy.stats
-    from heurl.study.storage.results import StudyResults
 
-    results = StudyResults.load(out)
-    stored_rows = rows if results.study == study else measured_rows(results.study, out)
+    if dataclasses.replace(results.study, assess=None) == dataclasses.replace(study, assess=None):
+        stored_rows = rows  # the same own heuristic and error rates: the curves' points are among the rows
+    else:  # the stored study's own heuristic, measured against the reference the rows were measured against
+        reference = (study.assess or AssessSpec()).reference
+        stored_rows = measured_rows(dataclasses.replace(results.study, assess=AssessSpec(reference)), results)
     analysis = results.study.analysis
     extra = []
     for row in rows:
@@ -129,17 +136,27 @@ def _placement(study: StudyConfig, rows: list[Assessed], out: str | Path) -> lis
 def assess(study, out: str | Path | None = None):
     """The assessment table of ``study`` (a StudyConfig or a study file's path) as a pandas DataFrame;
     with ``out``, a stored study's result folder, the predicted and measured success columns too."""
-    import pandas as pd
-
     if not isinstance(study, StudyConfig):
         study = load_study(study)
-    if out is not None:
-        from heurl.arguments import result_folder
-        from heurl.study.storage.store import STUDY_FILE
+    return assessment(study, None if out is None else stored_results(out))
 
-        out = result_folder(str(out), STUDY_FILE)
-    rows = measured_rows(study, out)
-    placed = _placement(study, rows, out) if out is not None else [{} for _ in rows]
+
+def stored_results(out: str | Path):
+    """The ``StudyResults`` of the result folder ``out``, loaded once for everything that reads them."""
+    from heurl.arguments import result_folder
+    from heurl.study.storage.results import StudyResults
+    from heurl.study.storage.store import STUDY_FILE
+
+    return StudyResults.load(result_folder(str(out), STUDY_FILE))
+
+
+def assessment(study: StudyConfig, results=None):
+    """``assess``'s table, placed on the stored study whose ``StudyResults`` are ``results`` (None: the
+    measures only)."""
+    import pandas as pd
+
+    rows = measured_rows(study, results)
+    placed = _placement(study, rows, results) if results is not None else [{} for _ in rows]
     several = len(study.tasks) > 1
     table = []
     for row, extra in zip(rows, placed):

@@ -92,10 +92,12 @@ def predictiveness(frame, successes: dict[str, list[np.ndarray]] | None = None, 
     return pd.DataFrame(rows, columns=["algorithm", "measure", "rho", "rho_low", "rho_high", "heuristics"])
 
 
-def prediction_quality(frame, out, confidence: float = 0.95):
+def prediction_quality(frame, out, confidence: float | None = None):
     """``predictiveness`` of ``frame`` (``heurl.assess(study, out)``), its heuristics' seeds resampled.
-    ``out``: the result folder, or its ``StudyResults`` where the caller has them loaded already."""
+    ``out``: the result folder, or its ``StudyResults`` where the caller has them loaded already;
+    ``confidence``: the interval's (default: the stored study's ``analysis.confidence``)."""
     from heurl.study.storage.results import StudyResults
 
     results = out if isinstance(out, StudyResults) else StudyResults.load(out)
+    confidence = results.study.analysis.confidence if confidence is None else confidence
     return predictiveness(frame, seed_successes(frame, results), confidence)

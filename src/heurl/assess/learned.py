@@ -164,6 +164,8 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
     """The rows of ``heurl.assess.assess`` for ``task`` against a learned reference (see the module)."""
     from heurl.assess.assess import Assessed, heuristic_conditions, label_of
 
+    if not heuristic_conditions(study):
+        return []
     key = jax.random.key(0) if key is None else key
     states_key, experience_key = jax.random.split(key)
     task_env = task.env.build()
@@ -186,25 +188,24 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
     return rows
 
 
-def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
-    """The value functions and policies of ``label``'s stored runs without heuristic on ``task``, from their
-    best checkpoints, through their algorithm's ``value(policy, obs)`` and ``act`` (the run skeleton's
-    contract). The policies act as in training (sampled, not greedy), so that their episodes pass through
-    the states around their route, not only along it. This is the one place the learned mode meets stored
-    policies; everything else is tested with injected value functions (tests/test_assess.py)."""
+def stored_values(results, label: str, task: TaskSpec) -> LearnedValues:
+    """The value functions and policies of ``label``'s stored runs without heuristic on ``task`` (of
+    ``results``, a loaded ``StudyResults``), from their best checkpoints, through their algorithm's
+    ``value(policy, obs)`` and ``act`` (the run skeleton's contract). The policies act as in training
+    (sampled, not greedy), so that their episodes pass through the states around their route, not only
+    along it. This is the one place the learned mode meets stored policies; everything else is tested
+    with injected value functions (tests/test_assess.py)."""
     from heurl.policy.stored import StoredRun
-    from heurl.study.storage.results import StudyResults
 
-    results = StudyResults.load(out)
     runs = [r for r in results.planned if r.label == label and r.task == task.name
             and r.condition == Condition(False) and r.run_id in results.stored]
     if not runs:
-        raise ConfigError("assess.reference.from", f"{out} holds no runs of {label!r} without heuristic on "
-                          f"{task.name!r}",
+        raise ConfigError("assess.reference.from", f"{results.directory} holds no runs of {label!r} without "
+                          f"heuristic on {task.name!r}",
                           "train them first (heurl study run), or name a label that has them")
     values, policies = [], []
     for spec in runs:
-        stored = StoredRun.load(out, spec.run_id)
+        stored = StoredRun.of(results, spec)
         algo = stored.algorithm
         if algo.value is None or algo.act is None:
             raise ConfigError("assess.reference.from",
@@ -217,10 +218,9 @@ def stored_values(out, label: str, task: TaskSpec) -> LearnedValues:
     return LearnedValues(tuple(values), tuple(policies))
 
 
-def learned_rows(study: StudyConfig, task: TaskSpec, spec: AssessSpec, out) -> list:
-    if out is None:
+def learned_rows(study: StudyConfig, task: TaskSpec, spec: AssessSpec, results) -> list:
+    """``learned_assessment`` against the runs of ``results`` (a loaded ``StudyResults``, or None)."""
+    if results is None:
         raise ConfigError("assess.reference", "a learned reference reads a stored study's runs",
                           "give the result folder: heurl heuristic assess STUDY.yaml --out DIR")
-    return learned_assessment(study, task, spec, stored_values(out, spec.reference.label, task))
-
-
+    return learned_assessment(study, task, spec, stored_values(results, spec.reference.label, task))

@@ -43,11 +43,15 @@ class StoredRun:
             problem = "matches no stored run" if not matches else f"matches {len(matches)} stored runs"
             raise ConfigError("RUN", f"{run!r} {problem}", suggest(run, [r.run_id for r in stored])
                               if not matches else "give more of the run id")
-        spec = matches[0]
+        return cls.of(results, matches[0])
+
+    @classmethod
+    def of(cls, results: StudyResults, spec: RunSpec) -> StoredRun:
+        """The stored run ``spec`` of ``results`` (loaded from their folder), without loading them again."""
         result = results.stored[spec.run_id]
         # an assessed heuristic's run trains with that heuristic in place of the task's own
         task = task_of_condition(results.task(spec.task), results.study, spec.condition)
-        return cls(spec, task, result, load_policy(directory, result.record, "RUN"))
+        return cls(spec, task, result, load_policy(results.directory, result.record, "RUN"))
 
     def kept(self, which: str) -> dict:
         """The stored ``final`` or ``best`` policy: ``params`` and ``x``."""

@@ -77,11 +77,11 @@ def assessment_section(results: StudyResults, directory: Path) -> list[str]:
     """The section's markdown lines; none for a study without ``assess:``."""
     if results.study.assess is None:
         return []
-    from heurl.assess.assess import assess
+    from heurl.assess.assess import assessment
 
     parts = [f"## {TITLE}", ""]
     try:
-        frame = assess(results.study, directory)
+        frame = assessment(results.study, results)
     except ConfigError as error:  # e.g. a learned reference whose runs are not stored yet
         return parts + [f"Not assessed: {error}.", ""]
     ResultStore(directory).write_text("assessment.csv", frame.to_csv(index=False))
@@ -120,7 +120,7 @@ def assessment_section(results: StudyResults, directory: Path) -> list[str]:
     parts += ["The table is also in `assessment.csv`.", ""]
     from heurl.assess.calibration import prediction_quality
 
-    calibration = prediction_quality(frame, results, results.study.analysis.confidence)  # loaded once
+    calibration = prediction_quality(frame, results)  # at the study's analysis.confidence
     if len(calibration):
         parts += ["How well each measure predicts the measured success over the assessed heuristics: "
                   "Spearman's rho with a bootstrap interval over the heuristics and their seeds (negative: "

@@ -20,6 +20,7 @@ class StudyResults:
     stored: dict[str, RunResult]
     unplanned: int = 0  # stored runs the current study file does not plan (earlier versions: DIR/studies/)
     set_aside: list[Path] = field(default_factory=list)  # damaged chunk files, in DIR/quarantine/
+    directory: Path | None = None  # the result folder they were loaded from (its policies are read there)
 
     @classmethod
     def load(cls, directory: str | Path, code: str | None = None) -> StudyResults:
@@ -32,7 +33,7 @@ class StudyResults:
         study = stored_study(directory, everything.values(), code)
         planned = plan_runs(study)
         stored = {r.run_id: everything[r.run_id] for r in planned if r.run_id in everything}
-        return cls(study, planned, stored, len(everything) - len(stored), store.set_aside_files())
+        return cls(study, planned, stored, len(everything) - len(stored), store.set_aside_files(), directory)
 
     def store_notes(self) -> list[str]:
         """What the store set aside, or holds beyond the current study file, as sentences for a report."""
