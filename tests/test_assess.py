@@ -544,3 +544,47 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
         assert abs(trained[measure] - exact[measure]) < 0.1 < abs(untrained[measure] - exact[measure])
     assert trained.disagreement_low < exact.disagreement < trained.disagreement_high
     assert np.isnan(trained.heuristic_policy_value)  # a learned reference has no model to evaluate a policy on
+
+
+def test_how_well_the_measures_predict_is_at_the_studys_confidence(tmp_path, monkeypatch, capsys):
+    """The CLI and the report give the rho intervals at the study's ``analysis.confidence``, not 95%."""
+    import yaml
+
+    from heurl.assess.assess import assessment
+    from heurl.assess.calibration import prediction_quality
+    from heurl.cli import main
+    from heurl.report.assessment import assessment_section
+    from heurl.study.storage.results import StudyResults
+    from heurl.study.storage.store import RunResult
+
+    potentials = {"right": [1, 2, 3, 4], "wrong goal": [0, 2, 1, 0], "reversed": [4, 3, 2, 1],
+                  "zigzag": [0, 1, 0, 1]}
+    data = study_data(CORRIDOR, table([1, 2, 3, 4]), assess={"heuristics": [
+        {"label": label, "heuristic": table(values)} for label, values in potentials.items()]})
+    data.update(seeds=4, analysis={"confidence": 0.6})
+    study = parse_study(data)
+    # each seed's one evaluation: succeeded (1) or not (0); the study's own e = 0 always succeeds
+    succeeded = {"": [1, 1, 1, 1], "right": [1, 1, 1, 0], "wrong goal": [1, 0, 1, 0], "reversed": [0, 1, 0, 0],
+                 "zigzag": [1, 1, 0, 0]}
+    planned = plan_runs(study)
+    stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
+        "eval/success_rate": np.array([float(succeeded[run.condition.assessed][study.seeds.index(run.seed)])]),
+        "eval/x": np.array([20])}) for run in planned}
+    results = StudyResults(study, planned, stored, directory=tmp_path)
+    frame = assessment(study, results)
+    at_study, at_95 = (prediction_quality(frame, results, c).set_index("measure").loc["disagreement"]
+                       for c in (0.6, 0.95))
+    assert at_95.rho_low < at_study.rho_low <= at_study.rho_high < at_95.rho_high  # the 60% interval is inside
+
+    module = __import__("sys").modules["heurl.assess.assess"]  # heurl.assess.assess is also the function
+    monkeypatch.setattr(module, "stored_results", lambda out: results)  # the CLI reads the results above
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
+    assert main(["heuristic", "assess", str(tmp_path / "s.yaml"), "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "60% bootstrap interval" in printed
+    line = next(x.split() for x in printed.splitlines() if x.split()[:2] == ["Q", "disagreement"])
+    assert line[2:5] == [f"{at_study.rho:.2f}", f"{at_study.rho_low:.2f}", f"{at_study.rho_high:.2f}"]
+
+    report = "\n".join(assessment_section(results, tmp_path))
+    assert (f"| Q | disagreement | {at_study.rho:.2f} | [{at_study.rho_low:.2f}, {at_study.rho_high:.2f}] |"
+            in report)
