@@ -333,13 +333,14 @@ def test_a_learned_reference_measures_the_states_its_policy_visits():
                       assess={"reference": {"name": "learned", "from": "Q", "states": 300, "outcomes": 2}})
     config = parse_study(data)
     v_star = jnp.array([GAMMA ** 2, GAMMA, 1.0, 0.0])
-    always_right = lambda key, obs: jnp.int32(1)  # noqa: E731  visits 0, 1, 2 once per episode
-    reference = LearnedValues([lambda obs: v_star[obs]] * 2, [always_right] * 2)
+    always_right = lambda params, key, obs: jnp.int32(1)  # noqa: E731  visits 0, 1, 2 once per episode
+    table_value = lambda params, obs: params[obs]  # noqa: E731  each seed's params: its V by cell
+    reference = LearnedValues(table_value, always_right, [v_star] * 2)
     (r,) = learned_assessment(config, config.tasks[0], config.assess, reference)
     # By hand: F = 0.99 Phi(s') - Phi(s) with Phi = [0, 2, 1, 0]; right is the better action everywhere.
     # state 0: left (wall) 0 vs right 1.98 agree; state 1: left -2 vs right -1.01 agree;
     # state 2: left 0.98 vs right -1 against. Each state is drawn about a third of the time.
-    drawn = drawn_states(Corridor(), reference.policies, 300, jax.random.split(jax.random.key(0))[0])[1]
+    drawn = drawn_states(Corridor(), reference, 300, jax.random.split(jax.random.key(0))[0])[1]
     visits = np.bincount(np.asarray(drawn), minlength=3)
     assert r.measures.disagreement == pytest.approx(visits[2] / visits.sum(), abs=1e-12)
     assert r.measures.silent == 0.0
@@ -349,7 +350,7 @@ def test_a_learned_reference_measures_the_states_its_policy_visits():
     # A second seed whose V(1) = 5 makes left the better action at state 2 (Q = g V(1) > 1): the seeds
     # disagree with each other, and resampling them widens the interval.
     v_odd = jnp.array([0.0, 5.0, 0.0, 0.0])
-    split = LearnedValues([lambda obs: v_star[obs], lambda obs: v_odd[obs]], [always_right] * 2)
+    split = LearnedValues(table_value, always_right, [v_star, v_odd])
     (wide,) = learned_assessment(config, config.tasks[0], config.assess, split)
     assert wide.high - wide.low > r.high - r.low
 
@@ -521,9 +522,10 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
     task = plain.tasks[0]
     v_star = optimal_reference(transition_model(task.env.build(), "corridor"), GAMMA).values[:3]
     critics = stored_values(StudyResults.load(tmp_path), "Q", task)
-    assert len(critics.values) == len(plain.seeds)
-    for values in critics.values:
-        assert scipy_spearman(np.asarray(values(jnp.arange(3, dtype=jnp.int32)), float), v_star) == 1.0
+    assert len(critics.params) == len(plain.seeds)
+    for params in critics.params:
+        v = np.asarray(critics.value(params, jnp.arange(3, dtype=jnp.int32)), float)
+        assert scipy_spearman(v, v_star) == 1.0
 
     def wrong_goal(reference, out=None):
         assessed = dict(data, assess={"reference": reference, "heuristics": [WRONG]})
@@ -588,3 +590,31 @@ def test_how_well_the_measures_predict_is_at_the_studys_confidence(tmp_path, mon
     report = "\n".join(assessment_section(results, tmp_path))
     assert (f"| Q | disagreement | {at_study.rho:.2f} | [{at_study.rho_low:.2f}, {at_study.rho_high:.2f}] |"
             in report)
+
+
+def test_a_learned_reference_from_critics_of_a_normalized_reward_is_refused():
+    """PPO's norm_reward divides the reward by a running return scale that the stored policy does not keep:
+    its critic's V is in other units than the reward r of r + gamma V(s'), so it cannot be a reference."""
+    from heurl.assess.assess import assessment
+    from heurl.errors import ConfigError
+    from heurl.study.storage.results import StudyResults
+    from heurl.study.storage.store import RunResult
+
+    def stored(norm_reward):
+        data = study_data(CORRIDOR, table([0, 2, 1, 0]), baseline=True,
+                          assess={"reference": {"name": "learned", "from": "PPO"}})
+        data["algorithms"] = [{"name": "ppo", "label": "PPO", "hyperparameters": {
+            "total_timesteps": 64, "num_envs": 1, "num_steps": 16, "num_minibatches": 1, "eval_every": 64,
+            "norm_reward": norm_reward}}]
+        study = parse_study(data)
+        planned = plan_runs(study)
+        # stored runs without their policies: the refusal must come before any policy is read
+        return study, StudyResults(study, planned, {r.run_id: RunResult(r.run_id, {}, {}) for r in planned})
+
+    normalized, plain = stored(True), stored(False)
+    with pytest.raises(ConfigError) as refusal:
+        assessment(*normalized)
+    assert refusal.value.field == "assess.reference.from" and "norm_reward: false" in str(refusal.value)
+    with pytest.raises(ConfigError) as missing:  # without norm_reward it goes on, to read the policies
+        assessment(*plain)
+    assert "norm_reward" not in str(missing.value)

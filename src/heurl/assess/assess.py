@@ -105,9 +105,11 @@ def _placement(study: StudyConfig, rows: list[Assessed], results) -> list[dict]:
 
     if dataclasses.replace(results.study, assess=None) == dataclasses.replace(study, assess=None):
         stored_rows = rows  # the same own heuristic and error rates: the curves' points are among the rows
-    else:  # the stored study's own heuristic, measured against the reference the rows were measured against
+    else:  # the stored study's own heuristic on the rows' tasks, measured against the rows' reference
         reference = (study.assess or AssessSpec()).reference
-        stored_rows = measured_rows(dataclasses.replace(results.study, assess=AssessSpec(reference)), results)
+        tasks = tuple(t for t in results.study.tasks if t.name in {r.task for r in rows})
+        stored_rows = measured_rows(dataclasses.replace(results.study, tasks=tasks, assess=AssessSpec(reference)),
+                                    results)
     analysis = results.study.analysis
     extra = []
     for row in rows:

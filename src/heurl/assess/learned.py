@@ -1,8 +1,8 @@
 """The learned reference, for tasks without a model: V from a stored study's runs without heuristic.
 
-``reference: {name: learned, from: LABEL}``. Each stored seed of LABEL's no-heuristic condition gives a
-value function ``values(obs_batch) -> V`` (its best checkpoint, through the algorithm contract's
-``value(policy, obs)``: ``stored_values``) and its policy. States are drawn from the policies'
+``reference: {name: learned, from: LABEL}``. Each stored seed of LABEL's no-heuristic condition gives
+its best checkpoint's parameters, which the algorithm contract's ``value(policy, obs)`` and ``act`` read
+(``stored_values``): a value function and a policy per seed. States are drawn from the policies'
 episodes (``states`` of them, uniformly among the states the episodes passed through before they
 ended, every seed's episodes pooled). From each drawn state every action is stepped ``outcomes``
 times from the same state (JAX environments are pure: a state can be stepped again); Box actions are
@@ -36,8 +36,12 @@ EPISODES_PER_SEED = 8  # episodes each reference policy plays for the states to 
 
 @dataclass(frozen=True)
 class LearnedValues:
-    values: Sequence[Callable]  # per seed: values(obs_batch) -> V [batch]
-    policies: Sequence[Callable]  # per seed: act(key, obs) -> action, the policy whose episodes give states
+    """The reference's seeds: one algorithm's functions and each seed's parameters (pytrees of one
+    structure, so that each function compiles once for every seed)."""
+
+    value: Callable  # value(params, obs_batch) -> V [batch]
+    act: Callable  # act(params, key, obs) -> action: the policy whose episodes give the drawn states
+    params: Sequence  # per seed
 
 
 @dataclass(frozen=True)
@@ -53,26 +57,28 @@ class Experiences:
     next_states: object
 
 
-def drawn_states(env, policies: Sequence[Callable], count: int, key: jax.Array):
-    """``count`` states, uniform over those the policies' episodes passed through (pooled), and their obs."""
+def drawn_states(env, reference: LearnedValues, count: int, key: jax.Array):
+    """``count`` states, uniform over those the seeds' policies' episodes passed through (pooled), and
+    their obs."""
     steps = env.max_episode_steps
 
-    def episode(act, key):
+    def episode(params, key):
         reset_key, key = jax.random.split(key)
         obs, state = env.reset(reset_key)
 
         def step(carry, key):
             obs, state, done = carry
             act_key, step_key = jax.random.split(key)
-            next_obs, next_state, _, terminated, truncated, _ = env.step(step_key, state, act(act_key, obs))
+            action = reference.act(params, act_key, obs)
+            next_obs, next_state, _, terminated, truncated, _ = env.step(step_key, state, action)
             return (next_obs, next_state, done | terminated | truncated), (state, obs, ~done)
 
         return jax.lax.scan(step, (obs, state, jnp.bool_(False)), jax.random.split(key, steps))[1]
 
+    episodes = jax.jit(jax.vmap(episode, in_axes=(None, 0)))
     pooled = []
-    for i, act in enumerate(policies):
-        keys = jax.random.split(jax.random.fold_in(key, i), EPISODES_PER_SEED)
-        states, obs, active = jax.vmap(lambda k, act=act: episode(act, k))(keys)
+    for i, params in enumerate(reference.params):
+        states, obs, active = episodes(params, jax.random.split(jax.random.fold_in(key, i), EPISODES_PER_SEED))
         flat = lambda x: np.asarray(x).reshape((-1,) + np.shape(x)[2:])  # noqa: E731
         keep = flat(active)
         pooled.append((jax.tree.map(lambda x: flat(x)[keep], states), flat(obs)[keep]))
@@ -126,10 +132,11 @@ def seed_values(reference: LearnedValues, ex: Experiences, gamma: float) -> tupl
     """Per seed: Q [seeds, N, A] (mean over outcomes) and V of the drawn states [seeds, N]."""
     qs, vs = [], []
     flat_next = ex.next_obs.reshape((-1,) + ex.next_obs.shape[3:])
-    for values in reference.values:
-        future = np.asarray(values(flat_next), np.float64).reshape(ex.reward.shape)
+    value = jax.jit(reference.value)
+    for params in reference.params:
+        future = np.asarray(value(params, flat_next), np.float64).reshape(ex.reward.shape)
         qs.append(np.mean(ex.reward + gamma * np.where(ex.terminated, 0.0, future), axis=-1))
-        vs.append(np.asarray(values(ex.obs), np.float64))
+        vs.append(np.asarray(value(params, ex.obs), np.float64))
     return np.stack(qs), np.stack(vs)
 
 
@@ -170,7 +177,7 @@ def learned_assessment(study: StudyConfig, task: TaskSpec, spec: AssessSpec, ref
     states_key, experience_key = jax.random.split(key)
     task_env = task.env.build()
     env = ObservedEnv(task_env) if not task.env.observed else task_env
-    states, obs = drawn_states(env, reference.policies, spec.reference.states, states_key)
+    states, obs = drawn_states(env, reference, spec.reference.states, states_key)
     ex = experiences(env, states, obs, spec.reference.outcomes, spec.reference.box_actions, experience_key)
     q, v = seed_values(reference, ex, spec.reference.gamma)
     config = study.algorithms[0].config
@@ -195,6 +202,7 @@ def stored_values(results, label: str, task: TaskSpec) -> LearnedValues:
     (sampled, not greedy), so that their episodes pass through the states around their route, not only
     along it. This is the one place the learned mode meets stored policies; everything else is tested
     with injected value functions (tests/test_assess.py)."""
+    from heurl.algos.skeleton import Policy
     from heurl.policy.stored import StoredRun
 
     runs = [r for r in results.planned if r.label == label and r.task == task.name
@@ -203,19 +211,23 @@ def stored_values(results, label: str, task: TaskSpec) -> LearnedValues:
         raise ConfigError("assess.reference.from", f"{results.directory} holds no runs of {label!r} without "
                           f"heuristic on {task.name!r}",
                           "train them first (heurl study run), or name a label that has them")
-    values, policies = [], []
-    for spec in runs:
-        stored = StoredRun.of(results, spec)
-        algo = stored.algorithm
-        if algo.value is None or algo.act is None:
-            raise ConfigError("assess.reference.from",
-                              f"{spec.algorithm} offers no value(policy, obs) and act",
-                              "give its Algorithm value and act (docs/extending.md), or use {name: optimal} "
-                              "where the task has a model")
-        policy = stored.policy_of("best")
-        values.append(lambda obs, algo=algo, policy=policy: algo.value(policy, obs))
-        policies.append(lambda key, obs, algo=algo, policy=policy: algo.act(policy, obs, key, False))
-    return LearnedValues(tuple(values), tuple(policies))
+    if any(getattr(spec.config, "norm_reward", False) for spec in runs):
+        # r + gamma V(s') would add the task's reward to a value in units of reward / sigma, sigma the
+        # running return scale of training, which the stored policy does not keep
+        raise ConfigError("assess.reference.from", f"{label}'s runs on {task.name!r} trained with norm_reward, "
+                          "so their critic's values are in units of a reward scale that was not stored",
+                          f"train {label} with norm_reward: false on this task, or name another label")
+    stored = [StoredRun.of(results, spec) for spec in runs]
+    algo = stored[0].algorithm  # one label: one algorithm and configuration, every seed
+    if algo.value is None or algo.act is None:
+        raise ConfigError("assess.reference.from", f"{runs[0].algorithm} offers no value(policy, obs) and act",
+                          "give its Algorithm value and act (docs/extending.md), or use {name: optimal} "
+                          "where the task has a model")
+    policies = [run.policy_of("best") for run in stored]
+    config, env = policies[0].config, policies[0].env
+    return LearnedValues(lambda params, obs: algo.value(Policy(config, env, params), obs),
+                         lambda params, key, obs: algo.act(Policy(config, env, params), obs, key, False),
+                         tuple(p.params for p in policies))
 
 
 def learned_rows(study: StudyConfig, task: TaskSpec, spec: AssessSpec, results) -> list:
