@@ -33,7 +33,10 @@ evaluation:
 algorithms:
 - name: ppo
   label: PPO
-  hyperparameters: {num_envs: 8, num_steps: 128, num_minibatches: 4, update_epochs: 4}
+  # the reference's critics must be in the reward's units: norm_reward divides the reward by a running
+  # return scale that the stored policy does not keep (docs/assess.md). PM-A turns it off for every
+  # algorithm already; this turns it off for PPO on Mountain Car (its 75 runs only; the others keep theirs)
+  hyperparameters: {num_envs: 8, num_steps: 128, num_minibatches: 4, update_epochs: 4, norm_reward: false}
 - name: hepo
   label: H-only
   hyperparameters: {method: h_only, num_envs: 8, num_steps: 128, num_minibatches: 4, update_epochs: 4}

@@ -505,7 +505,7 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
     """The learned reference must come from what LABEL's stored runs learned: the same corridor study
     with a learner that learns (alpha 0.5) and one that cannot (alpha 0: its table stays at 0), each
     read back as the reference (``from: LABEL``) and set against the exact V* of the corridor's model."""
-    from heurl.assess.learned import stored_values
+    from heurl.assess.learned import LearnedValues, learned_assessment, stored_values
     from heurl.study.execution.run import run_study
     from heurl.study.storage.results import StudyResults
 
@@ -546,6 +546,16 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
         assert abs(trained[measure] - exact[measure]) < 0.1 < abs(untrained[measure] - exact[measure])
     assert trained.disagreement_low < exact.disagreement < trained.disagreement_high
     assert np.isnan(trained.heuristic_policy_value)  # a learned reference has no model to evaluate a policy on
+
+    # The seeds' spread is carried into the interval: one trained seed against it and an untrained one
+    config = parse_study(dict(data, assess={"reference": {**learned, "from": "Q"}, "heuristics": [WRONG]}))
+    blank = stored_values(StudyResults.load(tmp_path), "untrained", task)
+    width = {}
+    for name, params in (("one", critics.params[:1]), ("split", (critics.params[0], blank.params[0]))):
+        reference = LearnedValues(critics.value, critics.act, params)
+        (r,) = learned_assessment(config, task, config.assess, reference)
+        width[name] = r.high - r.low
+    assert width["split"] > 2 * width["one"]
 
 
 def test_how_well_the_measures_predict_is_at_the_studys_confidence(tmp_path, monkeypatch, capsys):
