@@ -86,15 +86,12 @@ def measured_rows(study: StudyConfig, results=None) -> list[Assessed]:
     """The measures of every heuristic of ``study`` on every task (no placement); ``results``: the loaded
     ``StudyResults`` of a stored study, whose runs a learned reference reads."""
     spec = study.assess or AssessSpec()
-    rows = []
-    for task in study.tasks:
-        if spec.reference.name == "optimal":
-            rows += _exact(study, task, spec)
-        else:
-            from heurl.assess.learned import learned_rows
+    if spec.reference.name == "optimal":
+        return [row for task in study.tasks for row in _exact(study, task, spec)]
+    from heurl.assess.learned import learned_assessment, learned_references
 
-            rows += learned_rows(study, task, spec, results)
-    return rows
+    references = learned_references(study, spec, results)  # every task's, before any is measured
+    return [row for task in study.tasks for row in learned_assessment(study, task, spec, references[task.name])]
 
 
 def _placement(study: StudyConfig, rows: list[Assessed], results) -> list[dict]:

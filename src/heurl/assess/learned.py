@@ -230,9 +230,10 @@ def stored_values(results, label: str, task: TaskSpec) -> LearnedValues:
                          tuple(p.params for p in policies))
 
 
-def learned_rows(study: StudyConfig, task: TaskSpec, spec: AssessSpec, results) -> list:
-    """``learned_assessment`` against the runs of ``results`` (a loaded ``StudyResults``, or None)."""
+def learned_references(study: StudyConfig, spec: AssessSpec, results) -> dict[str, LearnedValues]:
+    """Each task's learned reference from the runs of ``results`` (a loaded ``StudyResults``, or None),
+    all read before any is measured, so that a missing one is refused before the work."""
     if results is None:
         raise ConfigError("assess.reference", "a learned reference reads a stored study's runs",
                           "give the result folder: heurl heuristic assess STUDY.yaml --out DIR")
-    return learned_assessment(study, task, spec, stored_values(results, spec.reference.label, task))
+    return {task.name: stored_values(results, spec.reference.label, task) for task in study.tasks}
