@@ -100,13 +100,14 @@ def _placement(study: StudyConfig, rows: list[Assessed], results) -> list[dict]:
     success where the stored study trained it."""
     from heurl.assess.placement import measured_success, predicted_success, tolerance_curves  # scipy.stats
 
-    if dataclasses.replace(results.study, assess=None) == dataclasses.replace(study, assess=None):
+    # the stored study on the rows' tasks, its own heuristic measured against the rows' reference
+    tasks = tuple(t for t in results.study.tasks if t.name in {r.task for r in rows})
+    reference = AssessSpec((study.assess or AssessSpec()).reference)
+    stored = dataclasses.replace(results.study, tasks=tasks, assess=reference)
+    if stored == dataclasses.replace(study, assess=stored.assess):
         stored_rows = rows  # the same own heuristic and error rates: the curves' points are among the rows
-    else:  # the stored study's own heuristic on the rows' tasks, measured against the rows' reference
-        reference = (study.assess or AssessSpec()).reference
-        tasks = tuple(t for t in results.study.tasks if t.name in {r.task for r in rows})
-        stored_rows = measured_rows(dataclasses.replace(results.study, tasks=tasks, assess=AssessSpec(reference)),
-                                    results)
+    else:
+        stored_rows = measured_rows(stored, results)
     analysis = results.study.analysis
     extra = []
     for row in rows:
