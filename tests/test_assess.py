@@ -501,7 +501,7 @@ def scipy_spearman(x, y):
     return scipy.stats.spearmanr(x, y).statistic
 
 
-def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
+def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path, monkeypatch):
     """The learned reference must come from what LABEL's stored runs learned: the same corridor study
     with a learner that learns (alpha 0.5) and one that cannot (alpha 0: its table stays at 0), each
     read back as the reference (``from: LABEL``) and set against the exact V* of the corridor's model."""
@@ -532,7 +532,12 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
         return row(assess(parse_study(assessed), out), "wrong goal")
 
     learned = {"name": "learned", "states": 96, "outcomes": 1}
-    trained = wrong_goal({**learned, "from": "Q"}, tmp_path)
+    loads, load = [], StudyResults.load.__func__
+    with monkeypatch.context() as m:  # the store is read once: references, placement and all
+        counted = classmethod(lambda cls, *a, **k: loads.append(a) or load(cls, *a, **k))
+        m.setattr(StudyResults, "load", counted)
+        trained = wrong_goal({**learned, "from": "Q"}, tmp_path)
+    assert len(loads) == 1
     untrained = wrong_goal({**learned, "from": "untrained"}, tmp_path)
     exact = wrong_goal({"name": "optimal"})  # V* by value iteration (the corridor test: 7/13, 2/3)
     # The untrained table is 0 everywhere (its greedy policy, ties broken at random, walks at random, so
@@ -545,7 +550,7 @@ def test_a_learned_reference_is_the_stored_runs_trained_critics(tmp_path):
     for measure in ("disagreement", "action_disagreement"):
         assert abs(trained[measure] - exact[measure]) < 0.1 < abs(untrained[measure] - exact[measure])
     assert trained.disagreement_low < exact.disagreement < trained.disagreement_high
-    assert np.isnan(trained.heuristic_policy_value)  # a learned reference has no model to evaluate a policy on
+    assert np.isnan(trained.heuristic_policy_value)  # a learned reference has no model to evaluate policies
 
     # The seeds' spread is carried into the interval: one trained seed against it and an untrained one
     config = parse_study(dict(data, assess={"reference": {**learned, "from": "Q"}, "heuristics": [WRONG]}))
@@ -576,17 +581,17 @@ def test_how_well_the_measures_predict_is_at_the_studys_confidence(tmp_path, mon
     data.update(seeds=4, analysis={"confidence": 0.6})
     study = parse_study(data)
     # each seed's one evaluation: succeeded (1) or not (0); the study's own e = 0 always succeeds
-    succeeded = {"": [1, 1, 1, 1], "right": [1, 1, 1, 0], "wrong goal": [1, 0, 1, 0], "reversed": [0, 1, 0, 0],
-                 "zigzag": [1, 1, 0, 0]}
+    succeeded = {"": [1, 1, 1, 1], "right": [1, 1, 1, 0], "wrong goal": [1, 0, 1, 0],
+                 "reversed": [0, 1, 0, 0], "zigzag": [1, 1, 0, 0]}
     planned = plan_runs(study)
+    outcome = lambda run: succeeded[run.condition.assessed][study.seeds.index(run.seed)]  # noqa: E731
     stored = {run.run_id: RunResult(run.run_id, {"budget_unit": "episodes"}, {
-        "eval/success_rate": np.array([float(succeeded[run.condition.assessed][study.seeds.index(run.seed)])]),
-        "eval/x": np.array([20])}) for run in planned}
+        "eval/success_rate": np.array([outcome(run)], float), "eval/x": np.array([20])}) for run in planned}
     results = StudyResults(study, planned, stored, directory=tmp_path)
     frame = assessment(study, results)
     at_study, at_95 = (prediction_quality(frame, results, c).set_index("measure").loc["disagreement"]
                        for c in (0.6, 0.95))
-    assert at_95.rho_low < at_study.rho_low <= at_study.rho_high < at_95.rho_high  # the 60% interval is inside
+    assert at_95.rho_low < at_study.rho_low <= at_study.rho_high < at_95.rho_high  # 60% inside 95%
 
     module = __import__("sys").modules["heurl.assess.assess"]  # heurl.assess.assess is also the function
     monkeypatch.setattr(module, "stored_results", lambda out: results)  # the CLI reads the results above

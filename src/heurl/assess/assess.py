@@ -91,7 +91,8 @@ def measured_rows(study: StudyConfig, results=None) -> list[Assessed]:
     from heurl.assess.learned import learned_assessment, learned_references
 
     references = learned_references(study, spec, results)  # every task's, before any is measured
-    return [row for task in study.tasks for row in learned_assessment(study, task, spec, references[task.name])]
+    return [row for task in study.tasks
+            for row in learned_assessment(study, task, spec, references[task.name])]
 
 
 def _placement(study: StudyConfig, rows: list[Assessed], results) -> list[dict]:

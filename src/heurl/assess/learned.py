@@ -78,7 +78,8 @@ def drawn_states(env, reference: LearnedValues, count: int, key: jax.Array):
     episodes = jax.jit(jax.vmap(episode, in_axes=(None, 0)))
     pooled = []
     for i, params in enumerate(reference.params):
-        states, obs, active = episodes(params, jax.random.split(jax.random.fold_in(key, i), EPISODES_PER_SEED))
+        keys = jax.random.split(jax.random.fold_in(key, i), EPISODES_PER_SEED)
+        states, obs, active = episodes(params, keys)
         flat = lambda x: np.asarray(x).reshape((-1,) + np.shape(x)[2:])  # noqa: E731
         keep = flat(active)
         pooled.append((jax.tree.map(lambda x: flat(x)[keep], states), flat(obs)[keep]))
@@ -214,13 +215,15 @@ def stored_values(results, label: str, task: TaskSpec) -> LearnedValues:
     if any(getattr(spec.config, "norm_reward", False) for spec in runs):
         # r + gamma V(s') would add the task's reward to a value in units of reward / sigma, sigma the
         # running return scale of training, which the stored policy does not keep
-        raise ConfigError("assess.reference.from", f"{label}'s runs on {task.name!r} trained with norm_reward, "
-                          "so their critic's values are in units of a reward scale that was not stored",
+        raise ConfigError("assess.reference.from", f"{label}'s runs on {task.name!r} trained with "
+                          "norm_reward, so their critic's values are in units of a reward scale that was not "
+                          "stored",
                           f"train {label} with norm_reward: false on this task, or name another label")
     stored = [StoredRun.of(results, spec) for spec in runs]
     algo = stored[0].algorithm  # one label: one algorithm and configuration, every seed
     if algo.value is None or algo.act is None:
-        raise ConfigError("assess.reference.from", f"{runs[0].algorithm} offers no value(policy, obs) and act",
+        raise ConfigError("assess.reference.from",
+                          f"{runs[0].algorithm} offers no value(policy, obs) and act",
                           "give its Algorithm value and act (docs/extending.md), or use {name: optimal} "
                           "where the task has a model")
     policies = [run.policy_of("best") for run in stored]
