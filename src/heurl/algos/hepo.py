@@ -451,6 +451,10 @@ def train(config: HEPOConfig, env: Environment, heuristic, heuristic_params: Heu
                                 getattr(task_env, "return_range", None))
                  if method == "hurl" and potential is not None else (1.0, 0.0))
     apply_all = jax.vmap(agent.apply, in_axes=(0, None))  # every policy on the same observations
+    # EIPO's alpha step with the config's settings; the estimate it steps on depends on eipo_alpha_update
+    alpha_step = lambda alpha, estimate: eipo_alpha_step(  # noqa: E731
+        alpha, estimate, config.eipo_alpha_lr, config.eipo_alpha_clip, config.eipo_alpha_sign,
+        config.eipo_alpha_floor)
     env_index = jnp.arange(num_envs)
 
     def behaviour_of(stage) -> jax.Array:
@@ -551,8 +555,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, heuristic_params: Heu
             head, log_std, _ = agent.apply(pi_of(agents), minibatch[0])
             ratio = jnp.exp(distribution.log_prob(head, log_std, minibatch[1]) - minibatch[2])
             estimate = eipo_alpha_estimate(ratio, task_advantage, config.clip_coef)
-            alpha = jnp.where(steps, eipo_alpha_step(alpha, estimate, config.eipo_alpha_lr, config.eipo_alpha_clip,
-                                                     config.eipo_alpha_sign, config.eipo_alpha_floor), alpha)
+            alpha = jnp.where(steps, alpha_step(alpha, estimate), alpha)
             (agents, opt_states), losses = minibatch_update((agents, opt_states), minibatch, weights)
             return (agents, opt_states, alpha), (losses, estimate)
 
@@ -639,9 +642,7 @@ def train(config: HEPOConfig, env: Environment, heuristic, heuristic_params: Heu
                 ratio = jnp.exp(distribution.log_prob(head, log_std, batch[1]) - batch[2])
                 estimate = jnp.mean(ratio * task_advantages)
                 stage, stage_score, max_stage_ended = eipo_switch(stage, stage_score, stage_objective)
-                alpha = jnp.where(max_stage_ended, eipo_alpha_step(
-                    alpha, estimate, config.eipo_alpha_lr, config.eipo_alpha_clip, config.eipo_alpha_sign,
-                    config.eipo_alpha_floor), alpha)
+                alpha = jnp.where(max_stage_ended, alpha_step(alpha, estimate), alpha)
             estimate = jnp.where(maximizing, estimate, jnp.nan)
         checked = jnp.isfinite(estimate)
         constraint = (runner.constraint[0] + checked, runner.constraint[1] + (checked & (estimate < 0)))
