@@ -5,7 +5,8 @@
 name: hepo_suite
 description: >
   HEPO, HEPO+PBRS, EIPO, J-only, H-only, J+H, PBRS and HuRL (one PPO trainer, `hepo` with a method)
-  on Frozen Lake FL-A, Point Maze PM-A, MountainCarContinuous, Acrobot and Brax Ant; 10 seeds each.
+  on Frozen Lake FL-A, Point Maze PM-A, MountainCarContinuous, Acrobot, Brax Ant and FL-ledge (a Frozen
+  Lake map where J+H does worse than H-only); 10 seeds each.
   "Random" (learning rate 0: the initial policy) and H-only anchor the normalized score.
 tasks:
   - name: FL-A
