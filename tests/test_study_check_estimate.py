@@ -140,3 +140,35 @@ def test_the_work_of_a_budget_in_steps_counts_evaluation_steps_at_most_one_evalu
     eight = PPOConfig(total_timesteps=2048, eval_every=512, num_envs=4, num_steps=64, eval_episodes=3)
     assert estimate.work(eight, {"eval/length": np.array([200.0])}) == 2048 + 4 * 3 * 200
     assert estimate.probe_config(one_iteration, 1.0) is one_iteration  # in full: as the run trains it
+
+
+def test_a_probe_trains_at_most_probe_units_in_all_and_scales_back_by_the_runs_it_left_out(monkeypatch):
+    # wide groups of long budgets: 10 SAC runs side by side at 60,000 steps (1%: 600 each), and 10 PPO
+    # runs of 1,024-step iterations at 65,536 (1%: no iteration; 3%: 1,966 steps, one iteration of 1,024)
+    maze = dict(name="PointMaze", map="PM-A", max_episode_steps=50)
+    study = dict(name="wide", env=maze, heuristic=dict(name="region"), seeds=10,
+                 corruption=dict(error_rates=[0.0], no_heuristic_baseline=False),
+                 evaluation=dict(every=5000, episodes=2),
+                 algorithms=[dict(name="sac", label="SAC", hyperparameters=dict(total_timesteps=60000)),
+                             dict(name="ppo", label="PPO", hyperparameters=dict(
+                                 total_timesteps=65536, num_envs=8, num_steps=128, eval_every=8192))])
+    sac_chunk, ppo_chunk = planned(study)
+    probes = []
+
+    def timed(chunk):
+        probes.append(chunk)
+        return RunResult("x", dict(chunk=dict(compile_s=0.0, train_s=1.0, batch=chunk.batch)),
+                         {"eval/length": np.array([50.0])}), 1.0
+
+    monkeypatch.setattr(estimate, "trained_apart", timed)
+    result = estimate.estimate_study([sac_chunk, ppo_chunk], 1)
+    sac_probe, ppo_probe = probes
+    for probe in probes:
+        units = sum(estimate.trained_units(r.config) for r in probe.runs)
+        assert 0 < units <= estimate.PROBE_UNITS and probe.batch == probe.vmap_runs == len(probe.runs)
+    assert len(sac_probe.runs) == 4096 // 600 and sac_probe.runs[0].config.total_timesteps == 600
+    assert len(ppo_probe.runs) == 4096 // 1024 and estimate.trained_units(ppo_probe.runs[0].config) == 1024
+    # each probed run's time is a tenth of its group's: 10 runs side by side per probed run
+    sac_time, ppo_time = (result.chunks[c.chunk_id].train_s for c in (sac_chunk, ppo_chunk))
+    assert sac_time == pytest.approx((60000 + 12 * 2 * 50) / (600 + 2 * 50) * 10 / 6)
+    assert ppo_time == pytest.approx((65536 + 8 * 2 * 50) / (1024 + 2 * 50) * 10 / 4)

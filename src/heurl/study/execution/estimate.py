@@ -5,11 +5,15 @@ Each chunk's time is compile time plus training time, taken from the best source
 - **stored wall times** (``check --out DIR``): a chunk of which a run is stored took what its record
   says (``chunk.compile_s``, ``chunk.train_s``); a chunk of the same program shape (task, algorithm,
   static hyperparameters) with nothing stored takes as long per run;
-- **a probe** for the shapes left: one program group of the chunk (the runs it trains side by side)
-  trains ``PROBE_FRACTIONS`` of its budget (every budget field and ``learning_starts`` scaled, so the
-  share of steps that learn stays) with one evaluation at its end, here, and its training time is
-  scaled back up by the work and the number of groups. Compiling the probe's program stands for
-  compiling the chunk's.
+- **a probe** for the shapes left: the chunk's first runs, at most one program group (the runs it
+  trains side by side) and at most ``PROBE_UNITS`` budget units in all, train ``PROBE_FRACTIONS`` of
+  their budget (every budget field and ``learning_starts`` scaled, so the share of steps that learn
+  stays) with one evaluation at its end, here, and its training time is scaled back up by the work and
+  by the chunk's groups (times the group's runs per probed run where it probed fewer). Compiling the
+  probe's program stands for compiling the chunk's. The bound keeps a probe short where a group is
+  wide and a step dear (a group of 30 SAC runs probed 18,000 steps, minutes of CPU, before it);
+  scaling by the runs takes a program's time to grow in proportion to the runs it vmaps, as SAC's does
+  (its updates run one after another), and overestimates where vmapping is cheaper than that.
 
 The work of a run is its budget plus its evaluations, each ``eval_episodes`` episodes: in episodes for
 a budget in episodes, in steps (the probe's evaluation episode lengths) for one in steps, an
@@ -50,6 +54,7 @@ from heurl.study.storage.store import ResultStore, RunResult
 # the first whose scaled configuration is valid; a small budget (PPO's 2,048 steps: no rollout in 1%)
 # trains a group in full, which costs what the run's own group does
 PROBE_FRACTIONS = (0.01, 0.03, 0.1, 0.3, 1.0)
+PROBE_UNITS = 4096  # the most budget units (steps or episodes) a probe trains, all its runs together
 SCALED_FIELDS = ("total_timesteps", "episodes", "eval_every", "learning_starts")
 
 
@@ -65,6 +70,7 @@ class Probe:
     """What one shape's probe trained and how long it took."""
 
     fraction: float  # of the budget
+    runs: int  # trained side by side, of the chunk's group of ``vmap_runs``
     cost_s: float  # the probe's own wall time, compiling included
     mean_length: float  # steps of its training episodes, on average (nan: a budget in steps)
     upper_bound: bool  # the chunk's time follows its episodes' lengths, which the probe's untrained
@@ -176,28 +182,40 @@ def _stored_records(out) -> dict[str, dict]:
 
 
 def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe, float] | None:
-    """Train one program group of ``chunk`` on a fraction of its budget: its time scaled back to the chunk,
-    what the probe was, and how long its process took to start."""
-    width = chunk_width(chunk)
-    groups = math.ceil(chunk.batch / width)
+    """Train ``probe_chunk(chunk, fraction)`` at the first valid fraction: its time scaled back to the
+    chunk, what the probe was, and how long its process took to start."""
     for fraction in PROBE_FRACTIONS:
-        try:
-            runs = tuple(dataclasses.replace(r, config=probe_config(r.config, fraction))
-                         for r in chunk.runs[:width])
-        except ConfigError:
+        probe = probe_chunk(chunk, fraction)
+        if probe is None:
             continue
-        probe = dataclasses.replace(chunk, runs=runs, batch=len(runs), vmap_runs=width)
+        runs = probe.runs
         result, cost_s = trained_apart(probe)
         record, arrays = result.record["chunk"], result.arrays
-        scale = work(chunk.runs[0].config, arrays) / work(runs[0].config, arrays)
+        # the chunk trains groups of its width, each costing the probe's runs' time per run
+        width = chunk_width(chunk)
+        groups = math.ceil(chunk.batch / width) * width / len(runs)
+        scale = work(chunk.runs[0].config, arrays) / work(runs[0].config, arrays) * groups
         episodes = hasattr(runs[0].config, "episodes")
         lengths = arrays.get("train/length") if episodes else None
         follows_steps = episodes and ("train/steps" in arrays or envs.steps_on_host(chunk.env.name))
-        info = Probe(fraction, cost_s, float(np.mean(lengths)) if lengths is not None else math.nan,
-                     bool(follows_steps))
+        mean_length = float(np.mean(lengths)) if lengths is not None else math.nan
+        info = Probe(fraction, len(runs), cost_s, mean_length, bool(follows_steps))
         start_s = max(0.0, cost_s - record["compile_s"] - record["train_s"])
-        return ChunkTime(record["compile_s"], record["train_s"] * groups * scale, "probe"), info, start_s
+        return ChunkTime(record["compile_s"], record["train_s"] * scale, "probe"), info, start_s
     return None
+
+
+def probe_chunk(chunk: Chunk, fraction: float) -> Chunk | None:
+    """What a probe of ``chunk`` at ``fraction`` of its budget trains: its first runs side by side, at most
+    a program group's and ``PROBE_UNITS`` budget units in all (one run at least); None where that
+    fraction gives no valid configuration."""
+    try:
+        config = probe_config(chunk.runs[0].config, fraction)
+    except ConfigError:
+        return None
+    count = max(1, min(chunk_width(chunk), PROBE_UNITS // trained_units(config)))
+    runs = tuple(dataclasses.replace(r, config=probe_config(r.config, fraction)) for r in chunk.runs[:count])
+    return dataclasses.replace(chunk, runs=runs, batch=len(runs), vmap_runs=len(runs))
 
 
 def trained_apart(chunk: Chunk) -> tuple[RunResult, float]:
@@ -233,10 +251,19 @@ def _budget(config) -> int:
     return config.episodes if hasattr(config, "episodes") else config.total_timesteps
 
 
+def trained_units(config) -> int:
+    """The budget units a run of ``config`` trains: a learner of iterations (PPO, HEPO) trains whole ones,
+    so a probe's 1,966 steps of 1,024-step iterations train 1,024 (counting 1,966 made the estimate of
+    such a chunk's training half of what it is)."""
+    if hasattr(config, "num_iterations"):
+        return config.num_iterations * config.batch_size
+    return _budget(config)
+
+
 def work(config, probe_arrays: dict) -> float:
     """A run's training units (its budget) plus its evaluations' (``eval_episodes`` each, in steps for a
     budget in steps: as long as the probe's evaluation episodes were)."""
-    budget = _budget(config)
+    budget = trained_units(config)
     if not hasattr(config, "eval_every"):
         return float(budget)
     per_episode = 1.0 if hasattr(config, "episodes") else float(np.mean(probe_arrays.get("eval/length", 1.0)))
