@@ -78,7 +78,7 @@ def test_the_probe_trains_one_program_group_on_a_percent_of_the_budget_and_scale
     chunks = planned(study)  # qlearning: 10 runs 4 side by side (3 groups); dqn: 10 runs, 4 side by side
     probes = []
 
-    def timed(chunk):
+    def timed(chunk, process):
         probes.append(chunk)
         arrays = {"train/length": np.full(chunk.runs[0].config.episodes, 40)}
         if chunk.algorithm == "dqn":  # its loop runs by steps: its time follows its episodes' lengths
@@ -117,7 +117,7 @@ def test_a_budget_too_small_to_scale_takes_a_larger_probe_fraction(monkeypatch):
     [chunk] = planned(study)  # 1% and 3%: 3 episodes every 2, 9 every 4 are no budget; 10%: 30 every 15
     timed = dict(compile_s=0.0, train_s=1.0)
     monkeypatch.setattr(estimate, "trained_apart",
-                        lambda c: (RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {}), 1.0))
+                        lambda c, process: (RunResult("x", dict(chunk=dict(timed, batch=c.batch)), {}), 1.0))
     result = estimate.estimate_study([chunk], 1)
     fraction = result.probe_fraction["Q"]
     assert fraction == 0.1
@@ -155,7 +155,7 @@ def test_a_probe_trains_at_most_probe_units_in_all_and_scales_back_by_the_runs_i
     sac_chunk, ppo_chunk = planned(study)
     probes = []
 
-    def timed(chunk):
+    def timed(chunk, process):
         probes.append(chunk)
         return RunResult("x", dict(chunk=dict(compile_s=0.0, train_s=1.0, batch=chunk.batch)),
                          {"eval/length": np.array([50.0])}), 1.0

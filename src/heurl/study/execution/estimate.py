@@ -23,16 +23,18 @@ said 16 min for a Taxi Q-learning study that took 2 (docs/studies.md has the mea
 
 The study's time is then the pool's: chunks go in plan order to the first free worker, and a worker
 compiles each program shape once; before any of that, ``study run`` starts its own process and (with
-more than one worker and chunk) its workers, each importing heurl and JAX: a probe trains in such a
-fresh process too, which times that start and compiles from nothing as a worker does (seconds each;
-on a short study most of its time). What a probe cannot know is how a learner's episodes change as it
-learns: where a chunk's time follows the steps it takes (DQN, whose loop runs by steps; any learner
-on a task stepping on the host), the probe's episodes are an untrained policy's, as long as they get,
-and its estimate is an upper bound, said so with their mean length (``Probe.upper_bound``).
+more than one worker and chunk) its workers, each importing heurl and JAX: the probes train in such a
+fresh process too (one for all of them, ``ProbeProcess``), which times that start and compiles as a
+worker does (seconds each; on a short study most of its time). What a probe cannot know is how a
+learner's episodes change as it learns: where a chunk's time follows the steps it takes (DQN, whose
+loop runs by steps; any learner on a task stepping on the host), the probe's episodes are an untrained
+policy's, as long as they get, and its estimate is an upper bound, said so with their mean length
+(``Probe.upper_bound``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -98,7 +100,8 @@ class StudyEstimate:
             how.append(f"stored wall times of {self.stored_runs} runs")
         if "probe" in sources:
             fractions = ", ".join(f"{name} {100 * f:g}%" for name, f in self.probe_fraction.items())
-            how.append(f"a timed probe of one program group per shape, on part of its budget ({fractions})")
+            how.append(f"a timed probe per shape, of at most one program group, on part of its budget "
+                       f"({fractions})")
         missing = sum(t is None for t in self.chunks.values())
         if missing == len(self.chunks):
             return "no estimate on this machine: no chunk has a stored run or could be probed"
@@ -157,22 +160,23 @@ def estimate_study(chunks: list[Chunk], workers: int, out=None, probe: bool = Tr
             times[chunk.chunk_id] = time = dataclasses.replace(time, compile_s=compile_s[shape_of(chunk)])
             by_shape.setdefault(shape_of(chunk), time)
     probes, starts = {}, []
-    for chunk in chunks:
-        if chunk.chunk_id in times:
-            continue
-        shape = shape_of(chunk)
-        if shape not in by_shape and probe:
-            probed = _probe(chunk)
-            if probed is not None:
-                by_shape[shape], probes[chunk.runs[0].label], start_s = probed
-                starts.append(start_s)
-        times[chunk.chunk_id] = by_shape.get(shape)
+    with contextlib.closing(ProbeProcess()) as process:
+        for chunk in chunks:
+            if chunk.chunk_id in times:
+                continue
+            shape = shape_of(chunk)
+            if shape not in by_shape and probe:
+                probed = _probe(chunk, process)
+                if probed is not None:
+                    by_shape[shape], probes[chunk.runs[0].label], start_s = probed
+                    starts.append(start_s)
+            times[chunk.chunk_id] = by_shape.get(shape)
     known = [(c, times[c.chunk_id]) for c in chunks if times[c.chunk_id] is not None]
     stored = set(stored_records)
     left = [(c, t) for c, t in known if not all(r.run_id in stored for r in c.runs)]
     workers = max(1, min(workers, len(chunks)))
-    # ``study run``'s own process, then (in parallel) its workers, start as a probe's process did
-    start_s = min(starts, default=0.0) * (2 if workers > 1 else 1)
+    # ``study run``'s own process, then (in parallel) its workers, start as the probes' process did
+    start_s = (starts[0] if starts else 0.0) * (2 if workers > 1 else 1)
     return StudyEstimate(times, start_s + _pool_time(known, workers), start_s + _pool_time(left, workers),
                          workers, sum(r.run_id in stored for c in chunks for r in c.runs), probes, start_s)
 
@@ -181,15 +185,15 @@ def _stored_records(out) -> dict[str, dict]:
     return {run_id: result.record for run_id, result in ResultStore(out).load().items()}
 
 
-def _probe(chunk: Chunk) -> tuple[ChunkTime, Probe, float] | None:
+def _probe(chunk: Chunk, process: ProbeProcess) -> tuple[ChunkTime, Probe, float] | None:
     """Train ``probe_chunk(chunk, fraction)`` at the first valid fraction: its time scaled back to the
-    chunk, what the probe was, and how long its process took to start."""
+    chunk, what the probe was, and how long ``process`` took to start (0 after its first probe)."""
     for fraction in PROBE_FRACTIONS:
         probe = probe_chunk(chunk, fraction)
         if probe is None:
             continue
         runs = probe.runs
-        result, cost_s = trained_apart(probe)
+        result, cost_s = trained_apart(probe, process)
         record, arrays = result.record["chunk"], result.arrays
         # the chunk trains groups of its width, each costing the probe's runs' time per run
         width = chunk_width(chunk)
@@ -218,15 +222,32 @@ def probe_chunk(chunk: Chunk, fraction: float) -> Chunk | None:
     return dataclasses.replace(chunk, runs=runs, batch=len(runs), vmap_runs=len(runs))
 
 
-def trained_apart(chunk: Chunk) -> tuple[RunResult, float]:
-    """``chunk``'s first result, trained in a fresh process as a pool worker trains it, and the wall time
-    from starting that process to its result: a compile there starts from nothing as a worker's does,
-    where one in this process reuses what the check traced before (seconds of a minute-long compile)."""
-    start = time.perf_counter()
-    with ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=worker_started,
-                             initargs=(os.getpid(), None)) as pool:
-        result = pool.submit(train_chunk, chunk).result()[0]
-    return result, time.perf_counter() - start
+class ProbeProcess:
+    """One process, started at the first probe, that trains a check's probes one after another as a pool
+    worker trains its chunks: its first compile starts from nothing as a worker's does, where one in the
+    checking process reuses what the check traced before (seconds of a minute-long compile), and its later
+    ones reuse what the earlier ones traced, as a worker's do. One process, not one per probe: starting
+    one (importing heurl and JAX) took 7 of the 13 minutes of a HEPO probe at load 14 (issue 22)."""
+
+    def __init__(self):
+        self._pool: ProcessPoolExecutor | None = None
+
+    def trained(self, chunk: Chunk) -> tuple[RunResult, float]:
+        """``chunk``'s first result and the wall time to it, from starting the process if it starts now."""
+        start = time.perf_counter()
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"), initializer=worker_started,
+                                             initargs=(os.getpid(), None))
+        return self._pool.submit(train_chunk, chunk).result()[0], time.perf_counter() - start
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+
+
+def trained_apart(chunk: Chunk, process: ProbeProcess) -> tuple[RunResult, float]:
+    """``chunk``'s first result, trained apart from this process in ``process``, and the wall time to it."""
+    return process.trained(chunk)
 
 
 def probe_config(config, fraction: float):
