@@ -5,9 +5,13 @@
 # slow-tier learnability test's (at least 1 of 3 seeds learns PM-A without a heuristic at 60,000 steps):
 # the probe meant to set it (bench/sac_pm_a_probe.py) gave no number on the loaded CPU (docs/results.md),
 # so the no-heuristic cells here say whether SAC learns on most seeds; raise the budget if it does not.
-# Size: 60 runs, 3.6M steps. `heurl study check` estimated about 6.5 hours with 2 workers (2026-12-20, its
-# probes timed at load ~12 on the 2-core CPU); at the ~210 SAC steps/s of both cores (docs/benchmarks.md)
-# it is about 4.8 hours. SAC alone (`--only SAC`: 30 runs) is half of either.
+# Size: 60 runs, 3.6M steps. Time goes to SAC's gradient update, ~100% of a step's CPU
+# (bench/sac_pm_a_probe.py: 8.5-9.2 ms of one core per learning step, 2026-12-20, at load 11-18; acting,
+# the environment, the buffer and the evaluations are under 0.5%), so a run is ~55,000 x 9 ms = ~8 min of
+# one core and the study ~8 core-hours. chunk_runs: 15 splits each label's runs over the 2 cores; with
+# one 30-run chunk per label (the default), SAC alone ran on one core, ~4 h. On an idle 2-core CPU:
+#   --only SAC (30 runs: no heuristic and e = 0-0.4, 5 seeds): about 2.0 h   <- the part that fits 2 hours
+#   the whole study (SAC and SAC-replay, 60 runs):             about 4.1 h   (SAC-replay: a second 2-h part)
 # The store resumes, so it may be run in parts: `--only SAC` first, then SAC-replay.
 #   heurl study run studies/pointmaze_sac_small.yaml --out results/pointmaze_sac_small --only SAC
 #   heurl study run studies/pointmaze_sac_small.yaml --out results/pointmaze_sac_small
@@ -29,6 +33,8 @@ corruption:
   error_rates: [0.0, 0.1, 0.2, 0.3, 0.4]
   no_heuristic_baseline: true
 seeds: 5                     # as many as fit in about 2 hours of the 2-core CPU; more: raise it and rerun
+execution:
+  chunk_runs: 15               # each label's 30 runs in 2 chunks, one per core: `--only SAC` uses both
 evaluation:
   every: 5000
   episodes: 15
