@@ -17,7 +17,7 @@ SAC has no schedule tied to its budget (constant learning rates, a buffer that h
 evaluation at step t is what a run of budget t ends with: ``--budget B --seeds S`` trains S seeds for B
 steps and prints each evaluation's success (slow: B / 100 s per seed on one core).
 
-    nice python bench/sac_pm_a_probe.py                        # the parts, under 3 minutes
+    nice python bench/sac_pm_a_probe.py                        # the parts: about 1 min of CPU
     nice python bench/sac_pm_a_probe.py --budget 60000 --seeds 2
 """
 
