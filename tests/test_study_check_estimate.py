@@ -172,3 +172,4 @@ def test_a_probe_trains_at_most_probe_units_in_all_and_scales_back_by_the_runs_i
     sac_time, ppo_time = (result.chunks[c.chunk_id].train_s for c in (sac_chunk, ppo_chunk))
     assert sac_time == pytest.approx((60000 + 12 * 2 * 50) / (600 + 2 * 50) * 10 / 6)
     assert ppo_time == pytest.approx((65536 + 8 * 2 * 50) / (1024 + 2 * 50) * 10 / 4)
+    assert "SAC 1% x 6 runs, PPO 3% x 4 runs" in result.describe()

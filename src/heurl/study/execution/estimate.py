@@ -72,7 +72,7 @@ class Probe:
     """What one shape's probe trained and how long it took."""
 
     fraction: float  # of the budget
-    runs: int  # trained side by side, of the chunk's group of ``vmap_runs``
+    runs: int  # trained side by side (at most the chunk's program group)
     cost_s: float  # the probe's own wall time, compiling included
     mean_length: float  # steps of its training episodes, on average (nan: a budget in steps)
     upper_bound: bool  # the chunk's time follows its episodes' lengths, which the probe's untrained
@@ -99,7 +99,8 @@ class StudyEstimate:
         if "stored" in sources:
             how.append(f"stored wall times of {self.stored_runs} runs")
         if "probe" in sources:
-            fractions = ", ".join(f"{name} {100 * f:g}%" for name, f in self.probe_fraction.items())
+            fractions = ", ".join(f"{name} {100 * p.fraction:g}% x {p.runs} run{'s' if p.runs > 1 else ''}"
+                                  for name, p in self.probes.items())
             how.append(f"a timed probe per shape, of at most one program group, on part of its budget "
                        f"({fractions})")
         missing = sum(t is None for t in self.chunks.values())
