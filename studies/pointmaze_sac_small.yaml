@@ -12,6 +12,8 @@
 # one 30-run chunk per label (the default), SAC alone ran on one core, ~4 h. On an idle 2-core CPU:
 #   --only SAC (30 runs: no heuristic and e = 0-0.4, 5 seeds): about 2.0 h   <- the part that fits 2 hours
 #   the whole study (SAC and SAC-replay, 60 runs):             about 4.1 h   (SAC-replay: a second 2-h part)
+# (`heurl study check` says 3.0 h for the whole study at load 12-15: too low, its work model counts an
+# evaluation step as a training step, which SAC's are not; docs/results.md.)
 # The store resumes, so it may be run in parts: `--only SAC` first, then SAC-replay.
 #   heurl study run studies/pointmaze_sac_small.yaml --out results/pointmaze_sac_small --only SAC
 #   heurl study run studies/pointmaze_sac_small.yaml --out results/pointmaze_sac_small
