@@ -315,8 +315,9 @@ def test_h_only_never_sees_the_task_reward(lake):
     """Changing the task reward changes nothing pi does: the heuristic the evaluations collect is equal."""
     env, heuristic = lake
     config = dataclasses.replace(TINY, method="h_only")
-    runs = [jax.jit(lambda c, p, k, e=e: hepo.train(c, e, heuristic, p, k))(config, PARAMS, jax.random.key(4))
-            for e in (env, ScaledReward(env, 5.0, -0.3))]
+    # a and b traced, so one program trains both; 1 r + 0 is r to the bit
+    run = jax.jit(lambda a, b: hepo.train(config, ScaledReward(env, a, b), heuristic, PARAMS, jax.random.key(4)))
+    runs = [run(jnp.float32(1.0), jnp.float32(0.0)), run(jnp.float32(5.0), jnp.float32(-0.3))]
     np.testing.assert_allclose(runs[0]["eval/shaped_return"] - runs[0]["eval/task_return"],
                                runs[1]["eval/shaped_return"] - runs[1]["eval/task_return"], rtol=1e-5)
     np.testing.assert_array_equal(runs[0]["eval/length"], runs[1]["eval/length"])
