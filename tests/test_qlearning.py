@@ -1,5 +1,7 @@
 """Tabular Q-learning: convergence to Gymnasium's optimal values, shaping invariance, determinism."""
 
+import functools
+
 import gymnasium as gym
 import jax
 import jax.numpy as jnp
@@ -29,13 +31,20 @@ def optimal_q(desc, reward_of_transition, gamma=GAMMA, sweeps=500) -> np.ndarray
     return q
 
 
-def train_one(potential, terminal_potential, scale, episodes=3000, error_rate=0.0, seed=0, **hp):
+@functools.cache
+def program(potential: tuple[float, ...], terminal_potential: str):
+    """One compiled run per potential; the config's floats and the heuristic's parameters are its inputs."""
     env = envs.make("FrozenLake", desc=DESC)
     shaping = tabular_shaping(np.asarray(potential, np.float32), np.zeros(12, bool), terminal_potential)
+    return jax.jit(lambda c, p, k: train(c, env, shaping, p, k))
+
+
+def train_one(potential, terminal_potential, scale, episodes=3000, error_rate=0.0, seed=0, **hp):
     config = QLearningConfig(**{**dict(alpha=0.5, gamma=GAMMA, epsilon_start=1.0, epsilon_end=1.0,
                                        episodes=episodes, eval_every=episodes, eval_episodes=3), **hp})
     params = HeuristicParams(scale=scale, gamma_shape=GAMMA, error_rate=error_rate)
-    return jax.jit(lambda k: train(config, env, shaping, params, k))(jax.random.key(seed))
+    return program(tuple(np.asarray(potential, float).tolist()), terminal_potential)(config, params,
+                                                                                     jax.random.key(seed))
 
 
 def non_terminal(desc):
