@@ -13,20 +13,30 @@ from heurl.study.storage.results import StudyResults
 from tests.test_store_and_resume import TINY
 
 
-def test_report_writes_table_csv_and_figures(tmp_path):
-    study = tmp_path / "tiny.yaml"
-    study.write_text(yaml.safe_dump(TINY))
-    out = tmp_path / "out"
+@pytest.fixture(scope="module")
+def two_algorithms(tmp_path_factory):
+    """The tiny study with a second, slower-learning Q-learning beside it, trained and reported once."""
+    folder = tmp_path_factory.mktemp("two")
+    slow = dict(name="qlearning", label="slow", hyperparameters=dict(episodes=200, alpha=0.01))
+    study = folder / "two.yaml"
+    study.write_text(yaml.safe_dump({**TINY, "algorithms": [*TINY["algorithms"], slow]}))
+    out = folder / "out"
     assert main(["study", "run", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
     assert main(["study", "report", str(out)]) == 0
+    return out
 
+
+def test_report_writes_table_csv_and_figures(two_algorithms):
+    out = two_algorithms
     with open(out / "tolerance.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert list(rows[0]) == ["algorithm", "error_rate", "success_prob", "ci_low", "ci_high", "unstable", "untenable",
                              "first_unstable", "first_unstable_low", "first_unstable_high", "first_untenable",
                              "first_untenable_low", "first_untenable_high"]
-    assert [r["error_rate"] for r in rows] == ["none", "0.0", "0.3"]
+    assert [(r["algorithm"], r["error_rate"]) for r in rows] == [
+        (label, e) for label in ("qlearning", "slow") for e in ("none", "0.0", "0.3")]
     expected = tolerance_table(StudyResults.load(out))
+    assert len(expected) == len(rows)
     for row, exp in zip(rows, expected):
         assert float(row["success_prob"]) == exp.success_prob
         assert float(row["ci_low"]) <= exp.success_prob <= float(row["ci_high"])
@@ -45,13 +55,8 @@ def test_report_writes_table_csv_and_figures(tmp_path):
     assert (out / "figures" / "curves_success_rate_e0.3.png").is_file()
 
 
-def test_a_report_of_two_algorithms_says_how_sure_their_thresholds_order_is(tmp_path):
-    slow = dict(name="qlearning", label="slow", hyperparameters=dict(episodes=200, alpha=0.01))
-    study = tmp_path / "two.yaml"
-    study.write_text(yaml.safe_dump({**TINY, "algorithms": [*TINY["algorithms"], slow]}))
-    out = tmp_path / "out"
-    assert main(["study", "run", str(study), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
-    assert main(["study", "report", str(out)]) == 0
+def test_a_report_of_two_algorithms_says_how_sure_their_thresholds_order_is(two_algorithms):
+    out = two_algorithms
     with open(out / "threshold_orders.csv") as handle:
         rows = list(csv.DictReader(handle))
     results = StudyResults.load(out)
