@@ -282,15 +282,13 @@ def test_hepo_is_deterministic_and_records_alpha(hepo_run):
     assert not np.array_equal(a["losses/value_loss"], c["losses/value_loss"])
 
 
-def test_without_learning_only_the_other_policys_samples_have_ratios_off_one(lake, hepo_run):
-    """A learning rate of 0 keeps both policies at their rollout parameters: j_only's ratios are all 1,
-    while HEPO's pi sees pi_H's samples, whose ratio pi / pi_H is not."""
-    env, heuristic = lake
+def test_without_learning_only_the_other_policys_samples_have_ratios_off_one(hepo_run, h_only_run):
+    """A learning rate of 0 keeps both policies at their rollout parameters: a one-policy method's
+    (h_only's) ratios are all 1, while HEPO's pi sees pi_H's samples, whose ratio pi / pi_H is not."""
     frozen = dataclasses.replace(TINY, learning_rate=0.0)
     both = hepo_run(frozen, PARAMS, jax.random.key(3))
     assert np.all(np.asarray(both["losses/approx_kl"]) > 1e-6)
-    alone = jax.jit(lambda c, p, k: hepo.train(c, env, heuristic, p, k))(
-        dataclasses.replace(frozen, method="j_only"), PARAMS, jax.random.key(3))
+    alone = h_only_run(dataclasses.replace(frozen, method="h_only"), jax.random.key(3), 1.0, 0.0)
     np.testing.assert_array_equal(alone["losses/approx_kl"], 0.0)
     np.testing.assert_array_equal(alone["losses/clipfrac"], 0.0)
     assert np.all(np.isnan(np.asarray(alone["train/alpha"])))
@@ -311,13 +309,18 @@ class ScaledReward:
         return obs, state, self.a * reward + self.b, terminated, truncated, info
 
 
-def test_h_only_never_sees_the_task_reward(lake):
-    """Changing the task reward changes nothing pi does: the heuristic the evaluations collect is equal."""
+@pytest.fixture(scope="module")
+def h_only_run(lake):
+    """h_only's program, on Frozen Lake with its task reward replaced by a * r + b (a and b traced, so that
+    one program trains every reward; 1 r + 0 is r to the bit)."""
     env, heuristic = lake
+    return jax.jit(lambda c, k, a, b: hepo.train(c, ScaledReward(env, a, b), heuristic, PARAMS, k))
+
+
+def test_h_only_never_sees_the_task_reward(h_only_run):
+    """Changing the task reward changes nothing pi does: the heuristic the evaluations collect is equal."""
     config = dataclasses.replace(TINY, method="h_only")
-    # a and b traced, so one program trains both; 1 r + 0 is r to the bit
-    run = jax.jit(lambda a, b: hepo.train(config, ScaledReward(env, a, b), heuristic, PARAMS, jax.random.key(4)))
-    runs = [run(jnp.float32(1.0), jnp.float32(0.0)), run(jnp.float32(5.0), jnp.float32(-0.3))]
+    runs = [h_only_run(config, jax.random.key(4), a, b) for a, b in ((1.0, 0.0), (5.0, -0.3))]
     np.testing.assert_allclose(runs[0]["eval/shaped_return"] - runs[0]["eval/task_return"],
                                runs[1]["eval/shaped_return"] - runs[1]["eval/task_return"], rtol=1e-5)
     np.testing.assert_array_equal(runs[0]["eval/length"], runs[1]["eval/length"])
