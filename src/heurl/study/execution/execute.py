@@ -33,7 +33,7 @@ from heurl.hyperparameters import static_part
 from heurl.study.execution import progress
 from heurl.study.execution.devices import XLA_CPU_THREADS, binding_queue
 from heurl.study.execution.pool_worker import worker_started
-from heurl.study.file.config import heuristic_for
+from heurl.study.file.config import code_folder, heuristic_for
 from heurl.study.planning.plan import Chunk
 from heurl.study.storage.policies import TrainedRun
 from heurl.study.storage.store import RunResult
@@ -119,7 +119,8 @@ def train_chunk(chunk: Chunk) -> list[TrainedRun]:
     width = chunk_width(chunk)
     with progress.chunk_reports(chunk.chunk_id, chunk.batch / math.ceil(chunk.batch / width)) as reporting:
         shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env),
-                     repr(chunk.heuristic), chunk.batch, width, reporting)
+                     code_folder(chunk.algorithm, chunk.env, chunk.heuristic), repr(chunk.heuristic),
+                     chunk.batch, width, reporting)
         start = time.perf_counter()
         if shape_key not in _programs:
             env = chunk.env.build()

@@ -27,6 +27,7 @@ from heurl.heuristics.checks import check_heuristic, random_transitions
 from heurl.heuristics.registry import HEURISTICS, parse_heuristic
 from heurl.heuristics.scaled import scaled_spec
 from heurl.hyperparameters import param
+from heurl.naming import is_import_path
 from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
 from heurl.study.file import limits
 from heurl.study.file.env_options import checked_options
@@ -402,6 +403,14 @@ def config_for(entry: AlgorithmEntry, task: TaskSpec, where: str = "hyperparamet
     changes = {k: parse_field(config_class, k, v, f"{where}.{k}") for k, v in task.hyperparameters.items()
                if k in names}
     return _checked(dataclasses.replace(entry.config, **changes), where) if changes else entry.config
+
+
+def code_folder(algorithm_name: str, env: EnvSpec, heuristic) -> str | None:
+    """The folder a run's code is found in where its algorithm, environment or heuristic is named by an
+    import path (``package.module:NAME``), else None: a compiled program depends on it, ``repr(env)``
+    leaves it out, and programs of heurl's own code are shared wherever the study files are."""
+    names = (algorithm_name, env.name, getattr(heuristic, "name", None))
+    return env.folder if any(is_import_path(name) for name in names) else None
 
 
 def heuristic_for(spec, env, env_spec: EnvSpec, where: str = "heuristic"):
