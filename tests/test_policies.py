@@ -1,7 +1,9 @@
 """Stored policies: every algorithm's final and best parameters are stored beside its records, checked on
 read, evaluated again to the stored evaluation, and rendered; execution.keep_policies chooses what stays."""
 
+import dataclasses
 import hashlib
+import shutil
 
 import imageio.v3 as iio
 import numpy as np
@@ -82,6 +84,59 @@ def test_replaying_a_stored_policy_gives_its_stored_evaluation(stored_study):
         assert run.x("best") in result.arrays["eval/x"]
 
 
+def test_one_compiled_evaluation_serves_every_policy_of_its_shape_with_the_bits_of_its_own(stored_study,
+                                                                                           monkeypatch):
+    """Evaluations compile once per program shape (``heurl.policy.programs``); a shared program reads the
+    policy, its float hyperparameters and its heuristic's parameters as arguments, so another run's policy
+    gets the bits a program compiled for it alone gives; what shapes the program keys it apart."""
+    import jax
+
+    from heurl.policy import programs
+    from heurl.policy.evaluation import episode_totals
+
+    result = next(iter(runs_by_algorithm(stored_study).values()))
+    run = StoredRun.load(stored_study, result.run_id)
+    # another run of the same shape: another discount of the heuristic term, so other terms
+    other = dataclasses.replace(run, spec=dataclasses.replace(run.spec, heuristic_params=dataclasses.replace(
+        run.spec.heuristic_params, gamma_shape=0.5)))
+    key, episodes = run.evaluation_key("final"), run.spec.config.eval_episodes  # the replays' program
+    episode_totals(run, "final", key, episodes)
+    compiled = len(programs._programs)
+    shared = {which: jax.device_get(episode_totals(other, which, key, episodes))
+              for which in ("final", "best")}
+    assert len(programs._programs) == compiled  # both policies of the other run: the same program
+    monkeypatch.setattr(programs, "_programs", {})
+    for which, totals in shared.items():  # compiled for the other run alone
+        own = jax.device_get(episode_totals(other, which, key, episodes))
+        for name in totals:
+            np.testing.assert_array_equal(totals[name], own[name], err_msg=f"{which} {name}")
+    assert not np.array_equal(shared["final"]["true_heuristic"],
+                              jax.device_get(episode_totals(run, "final", key, episodes))["true_heuristic"])
+    args = (run.spec.config, run.policy_of("final").params, run.spec.heuristic_params, key)
+    what = ("evaluate", episodes, True)
+    keys = {programs.program_key(run, what, args),
+            programs.program_key(dataclasses.replace(run, spec=dataclasses.replace(  # a static hyperparameter
+                run.spec, config=dataclasses.replace(run.spec.config, eval_every=1))), what, args),
+            programs.program_key(run, ("evaluate", episodes + 1, True), args),
+            programs.program_key(run, what, (*args[:3], jax.random.split(key, 2)))}
+    assert len(keys) == 4
+
+
+def test_code_named_by_an_import_path_keys_its_programs_by_its_folder():
+    """The folder is no part of a task's repr; where an import path names code, the same name in another
+    folder is other code, so its programs (trained and played) are kept apart; heurl's own are shared."""
+    from heurl.heuristics.registry import NoHeuristic
+    from heurl.study.file.config import EnvSpec, code_folder
+
+    own, theirs = EnvSpec("FrozenLake", folder="/a"), EnvSpec("my_envs:make", folder="/a")
+    assert repr(theirs) == repr(dataclasses.replace(theirs, folder="/b"))
+    assert code_folder("my_envs_algo:ALGO", own, NoHeuristic()) == "/a"
+    assert code_folder("qlearning", theirs, NoHeuristic()) == "/a"
+    assert code_folder("qlearning", dataclasses.replace(theirs, folder="/b"), NoHeuristic()) == "/b"
+    assert code_folder("qlearning", own, NoHeuristic()) is None
+    assert code_folder("qlearning", dataclasses.replace(own, folder="/b"), NoHeuristic()) is None
+
+
 def test_a_seed_draws_fresh_episodes_and_episodes_sets_their_number(stored_study):
     result = next(iter(runs_by_algorithm(stored_study).values()))
     run = StoredRun.load(stored_study, result.run_id[:8])
@@ -102,7 +157,8 @@ def test_more_episodes_than_free_memory_holds_are_refused_before_any_is_played(s
         with pytest.raises(ConfigError, match=r"^--episodes: 100,000,000 episodes need [\d,.]+ GiB at once, "
                                               r"and this machine has 1.0 GiB free \(play at most [\d,]+\)"):
             evaluate_policy(run, "final", episodes=100_000_000, seed=1)
-        assert evaluate_policy(run, "final", episodes=3, seed=1).episodes == 3, algorithm  # a few fit
+        few = run.spec.config.eval_episodes  # a few fit (the program of the replayed evaluations)
+        assert evaluate_policy(run, "final", episodes=few, seed=1).episodes == few, algorithm
 
 
 def test_render_writes_an_animation_of_one_episode(stored_study, tmp_path):
@@ -173,15 +229,29 @@ def test_keep_policies_keeps_the_best_only_or_nothing(tmp_path, keep, kept):
         evaluate_policy(run, "final")
 
 
-def test_a_damaged_policy_file_is_refused(tmp_path):
-    run_study(study(FROZEN_LAKE, QLEARNING), tmp_path, progress=False)
-    (result,) = StudyResults.load(tmp_path).stored.values()
-    path = tmp_path / result.record["policy"]["file"]
+@pytest.fixture(scope="module")
+def qlearning_study(tmp_path_factory):
+    """A Q-learning study of two seeds that keeps both policies, trained once for the tests that read
+    or change a copy of it."""
+    out = tmp_path_factory.mktemp("qlearning")
+    run_study(study(FROZEN_LAKE, QLEARNING, seeds=2), out, progress=False)
+    return out
+
+
+def copy_of(stored, tmp_path):
+    shutil.copytree(stored, tmp_path / "study")
+    return tmp_path / "study"
+
+
+def test_a_damaged_policy_file_is_refused(qlearning_study, tmp_path):
+    out = copy_of(qlearning_study, tmp_path)
+    result = next(iter(StudyResults.load(out).stored.values()))
+    path = out / result.record["policy"]["file"]
     data = bytearray(path.read_bytes())
     data[len(data) // 2] ^= 0xFF
     path.write_bytes(bytes(data))
     with pytest.raises(ConfigError, match="checksum"):
-        StoredRun.load(tmp_path, result.run_id)
+        StoredRun.load(out, result.run_id)
 
 
 def test_the_policy_is_written_before_the_records_that_name_it(tmp_path, monkeypatch):
@@ -199,14 +269,16 @@ def test_the_policy_is_written_before_the_records_that_name_it(tmp_path, monkeyp
     assert len(list((tmp_path / "policies").glob("*.msgpack"))) == 1
 
 
-def test_the_report_links_each_curve_to_its_runs_and_the_render_command(tmp_path):
+def test_the_report_links_each_curve_to_its_runs_and_the_render_command(qlearning_study, tmp_path):
     from heurl.report.markdown import write_report
 
-    run_study(study(FROZEN_LAKE, QLEARNING, seeds=2), tmp_path, progress=False)
-    report = write_report(tmp_path).read_text()
+    out = copy_of(qlearning_study, tmp_path)
+    report = write_report(out).read_text()
     section = report[report.index("Stored policies"):]
-    assert f"heurl policy render {tmp_path} RUN --out RUN.gif" in section
-    for spec in StudyResults.load(tmp_path).planned:
+    assert f"heurl policy render {out} RUN --out RUN.gif" in section
+    planned = StudyResults.load(out).planned
+    assert len(planned) == 2
+    for spec in planned:
         assert f"| qlearning | {spec.condition.label} |" in section
         assert f"{spec.seed}: `{spec.run_id}`" in section
 

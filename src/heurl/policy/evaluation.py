@@ -11,13 +11,14 @@ about 1e-6 relative; Frozen Lake's are bit for bit). With ``seed`` the episodes 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import jax
 import numpy as np
 
 from heurl.algos.records import evaluation_records
 from heurl.errors import ConfigError
+from heurl.policy.programs import compiled_program
 from heurl.policy.stored import StoredRun
 
 METRICS = ("success_rate", "task_return", "shaped_return", "length", "route_heuristic", "route_other",
@@ -35,11 +36,18 @@ class Evaluation:
 
 def episode_totals(run: StoredRun, which: str, key: jax.Array, episodes: int) -> dict:
     """Per-episode totals of ``episodes`` episodes, played as the run's own evaluations played them (the
-    run skeleton's ``Setup.evaluate`` with the algorithm's ``act``)."""
-    setup, params = run.setup(), run.policy_of(which).params
-    program = jax.jit(lambda k: setup.evaluate(params, k, episodes)[0]).lower(key).compile()
+    run skeleton's ``Setup.evaluate`` with the algorithm's ``act``), by a program compiled once for every
+    policy of its shape (``programs.compiled_program``)."""
+    setup = run.setup()
+
+    def totals(config, params, heuristic_params, key):
+        played = replace(setup, config=config, heuristic_params=heuristic_params)
+        return played.evaluate(params, key, episodes, deterministic=True)[0]
+
+    args = (run.spec.config, run.policy_of(which).params, run.spec.heuristic_params, key)
+    program = compiled_program(run, ("evaluate", episodes, True), totals, *args)
     check_memory(program, episodes)
-    return program(key)
+    return program(*args)
 
 
 def check_memory(program, episodes: int) -> None:

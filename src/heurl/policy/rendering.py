@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -32,13 +31,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from heurl.algos import policy_episodes  # noqa: E402
+from heurl.algos.skeleton import Policy  # noqa: E402
 from heurl.analysis.figures import route_cells  # noqa: E402
 from heurl.analysis.trajectories import draw_maze  # noqa: E402
-from heurl.envs.core import Discrete, Environment  # noqa: E402
+from heurl.envs.core import Discrete  # noqa: E402
 from heurl.envs.frozen_lake import FrozenLake  # noqa: E402
 from heurl.envs.observed import ObservedEnv  # noqa: E402
 from heurl.errors import ConfigError  # noqa: E402
 from heurl.heuristics.registry import NoHeuristic  # noqa: E402
+from heurl.policy.programs import compiled_program  # noqa: E402
 from heurl.policy.stored import StoredRun  # noqa: E402
 from heurl.study.storage.atomic import atomic_write_bytes, temporary_name  # noqa: E402
 
@@ -48,16 +49,23 @@ FORMATS = (".gif", ".mp4", ".png")
 LETTER_COLORS = {"S": "#dbe9f6", "F": "#dbe9f6", "H": "#1f2d3d", "G": "#4caf50"}
 
 
-class Acting(NamedTuple):
-    env: Environment  # what the episode is played on
-    act: Callable  # act(key, obs) -> action
+def played_episode(run: StoredRun, env, heuristic, which: str, seed: int | None, position,
+                   what: tuple) -> tuple[dict, jax.Array | None]:
+    """One episode of the stored policy on ``env`` (``policy_episodes.play_episode``): its totals and
+    the ``position`` of each state. The policy acts through its algorithm's ``act`` as its evaluations
+    did (the one place rendering asks the algorithm for actions), in a program compiled once for every
+    policy of its shape and ``what`` it records (``programs.compiled_program``)."""
+    act, policy_env = run.setup().act, run.build()[0]
 
+    def episode(config, params, heuristic_params, key):
+        policy = Policy(config, policy_env, params)
+        return policy_episodes.play_episode(env, heuristic, heuristic_params, key,
+                                            lambda k, obs: act(policy, obs, k, True), position)
 
-def policy_of(run: StoredRun, env, which: str) -> Acting:
-    """How the stored policy acts on ``env``, through its algorithm's ``act`` as its evaluations did: the
-    one place rendering asks the algorithm for actions."""
-    act, policy = run.setup().act, run.policy_of(which)
-    return Acting(env, lambda key, obs: act(policy, obs, key, True))
+    args = (run.spec.config, run.policy_of(which).params, run.spec.heuristic_params,
+            episode_key(run, which, seed))
+    totals, path = compiled_program(run, what, episode, *args)(*args)
+    return {k: np.asarray(v) for k, v in jax.device_get(totals).items()}, path
 
 
 def episode_key(run: StoredRun, which: str, seed: int | None) -> jax.Array:
@@ -76,12 +84,9 @@ def rendered_episode(run: StoredRun, which: str = "final",
     A position is the Frozen Lake cell, or Point Maze's ball and goal ``(x, y, goal x, goal y)``; None
     for an environment without a map (``recorded_episode`` records those)."""
     env, heuristic = run.build()
-    policy = policy_of(run, env, which)
     position = picture_position(getattr(env, "unwrapped", env))  # a potential_table's ObservedEnv too
-    totals, path = jax.jit(lambda k: policy_episodes.play_episode(
-        policy.env, heuristic, run.spec.heuristic_params, k, policy.act, position))(
-        episode_key(run, which, seed))
-    totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
+    totals, path = played_episode(run, env, heuristic, which, seed, position,
+                                  ("map episode", position is not None))
     steps = int(totals["length"])
     return (None if path is None else np.asarray(path)[:steps + 1]), totals
 
@@ -138,19 +143,18 @@ def recorded_episode(run: StoredRun, which: str = "final", seed: int | None = No
     and the task's own states where it draws them itself."""
     task_env = dataclasses.replace(run.task.env, observed=False).build()
     draws_itself = callable(getattr(task_env, "render_frame", None))
-    policy = policy_of(run, Recorded(task_env), which)
+    recording = Recorded(task_env)
 
     def recorded(state: RecordedState):  # one flat row per step: the scan stacks arrays only
         return (state.inner.obs, state.inner.action, state.reward, state.inner.inner if draws_itself else ())
 
-    _, example = jax.eval_shape(policy.env.reset, jax.random.key(0))
+    _, example = jax.eval_shape(recording.reset, jax.random.key(0))
     _, unravel = ravel_pytree(jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), recorded(example)))
     # the heuristic changes no action or reward: the episode replays without it
     no_heuristic = NoHeuristic().build(task_env, {})
-    totals, path = jax.jit(lambda k: policy_episodes.play_episode(
-        policy.env, no_heuristic, run.spec.heuristic_params, k, policy.act,
-        lambda state: ravel_pytree(recorded(state))[0]))(episode_key(run, which, seed))
-    totals = {k: np.asarray(v) for k, v in jax.device_get(totals).items()}
+    totals, path = played_episode(run, recording, no_heuristic, which, seed,
+                                  lambda state: ravel_pytree(recorded(state))[0],
+                                  ("recorded episode", draws_itself))
     rows = [unravel(jnp.asarray(row)) for row in np.asarray(path)[:int(totals["length"]) + 1]]
     column = lambda i: np.stack([np.asarray(row[i]) for row in rows])  # noqa: E731
     return Episode(column(0), column(1), column(2), [row[3] for row in rows] if draws_itself else None,
@@ -185,12 +189,21 @@ def draw_point_maze(ax, env, region, path: np.ndarray) -> None:
     ax.add_patch(plt.Circle(tuple(path[-1, :2]), 0.12, fc="tab:blue", ec="white", zorder=4))
 
 
-def frames(run: StoredRun, path: np.ndarray, totals: dict, which: str) -> list[np.ndarray]:
-    """RGB frames of the episode, one per shown step."""
+def shown_steps(steps: int, still: bool = False) -> np.ndarray:
+    """The steps of a ``steps``-step episode that get a frame: every k-th one and the last, at most
+    ``MAX_FRAMES``; for a ``still`` image only the last (the whole episode)."""
+    if still:
+        return np.array([steps])
+    return np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+
+
+def frames(run: StoredRun, path: np.ndarray, totals: dict, which: str,
+           still: bool = False) -> list[np.ndarray]:
+    """RGB frames of the episode, one per shown step (``shown_steps``)."""
     env = dataclasses.replace(run.task.env, observed=False).build()
     route = route_cells(run.task, env)
     steps = len(path) - 1
-    shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+    shown = shown_steps(steps, still)
     size = (4.0, 4.4) if isinstance(env, FrozenLake) else (4.4, 4.8)
     fig, ax = plt.subplots(figsize=size, dpi=80)
     outcome = "reached the goal" if totals["success"] else "did not reach the goal"
@@ -212,11 +225,11 @@ def frames(run: StoredRun, path: np.ndarray, totals: dict, which: str) -> list[n
 MAX_COMPONENTS = 8  # of a Box observation drawn; more would be unreadable lines
 
 
-def timeline_frames(run: StoredRun, episode: Episode, which: str) -> list[np.ndarray]:
+def timeline_frames(run: StoredRun, episode: Episode, which: str, still: bool = False) -> list[np.ndarray]:
     """The episode as it unfolds: observations, actions and rewards against the step, a frame per
     shown step (the last frame shows the whole episode)."""
     steps = len(episode.rewards) - 1
-    shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+    shown = shown_steps(steps, still)
     fig, axes = plt.subplots(3, 1, figsize=(5.6, 4.8), dpi=80, sharex=True,
                              gridspec_kw={"height_ratios": (2, 1, 1)})
     outcome = "solved" if episode.totals["success"] else "not solved"
@@ -264,10 +277,10 @@ def timeline_frames(run: StoredRun, episode: Episode, which: str) -> list[np.nda
     return images
 
 
-def own_frames(env, episode: Episode) -> list[np.ndarray]:
+def own_frames(env, episode: Episode, still: bool = False) -> list[np.ndarray]:
     """The environment's own pictures of the episode's states (``render_frame(state)``)."""
     steps = len(episode.states) - 1
-    shown = np.unique(np.linspace(0, steps, min(steps + 1, MAX_FRAMES)).round().astype(int))
+    shown = shown_steps(steps, still)
     images = []
     for t in shown:
         image = np.asarray(env.render_frame(episode.states[t]))
@@ -293,14 +306,15 @@ def render_policy(directory: str | Path, run_id: str, out: str | Path, which: st
                           "pip install 'heurl[video]', or write a .gif")
     run = StoredRun.load(directory, run_id, code)
     env = dataclasses.replace(run.task.env, observed=False).build()
+    suffix = out.suffix.lower()
+    still = suffix == ".png"  # the last frame only
     if picture_position(env) is not None:
         path, totals = rendered_episode(run, which, seed)
-        images = frames(run, path, totals, which)
+        images = frames(run, path, totals, which, still)
     else:
         episode = recorded_episode(run, which, seed)
-        images = (own_frames(env, episode) if episode.states is not None
-                  else timeline_frames(run, episode, which))
-    suffix = out.suffix.lower()
+        images = (own_frames(env, episode, still) if episode.states is not None
+                  else timeline_frames(run, episode, which, still))
     if suffix == ".png":
         return atomic_write_bytes(out, iio.imwrite("<bytes>", images[-1], extension=".png"))
     if suffix == ".gif":
