@@ -11,6 +11,7 @@ import pytest
 
 import heurl.algos as algos
 from heurl.algos.registry import Algorithm, algorithm
+from heurl.cli import main
 from heurl.errors import ConfigError
 from heurl.study.file.config import parse_study
 
@@ -37,18 +38,21 @@ def test_the_guide_walks_the_taxi_example_as_it_is():
         assert (ROOT / "examples" / "taxi" / name).read_text() in blocks, f"docs/extending.md: old {name}"
 
 
-def test_the_taxi_example_goes_from_study_file_to_report_from_anywhere(tmp_path):
+def test_the_taxi_example_goes_from_study_file_to_report_from_anywhere(tmp_path, monkeypatch, capsys):
     study = ROOT / "examples" / "taxi" / "study.yaml"
     out = tmp_path / "results"
-    check = heurl("study", "check", str(study), "--no-estimate", cwd=tmp_path)
-    assert check.returncode == 0, check.stderr
-    assert check.stdout.startswith("taxi: 12 runs in 1 compiled chunks")
+    # check and status from elsewhere in this process; the run and the report, which find the study's code
+    # from the stored folder, in fresh ones
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", "check", str(study), "--no-estimate"]) == 0
+    assert capsys.readouterr().out.startswith("taxi: 12 runs in 1 compiled chunks")
     run = heurl("study", "run", str(study), "--out", str(out), "--no-progress", "--scale", "0.01",
                 cwd=tmp_path)
     assert run.returncode == 0, run.stderr
-    for command in (("study", "status", str(out)), ("study", "report", str(out))):
-        done = heurl(*command, cwd=tmp_path)
-        assert done.returncode == 0, done.stderr
+    assert main(["study", "status", str(out)]) == 0
+    assert re.search(r"Taxi-v4\s+Q-learning\s+12\s", capsys.readouterr().out)  # 12 runs stored
+    done = heurl("study", "report", str(out), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
     text = (out / "report.md").read_text()
     assert text.startswith("# taxi\n\nHow far does Q-learning tolerate a wall-blind distance potential")
     assert "heuristic: `python` (" in text and "scale 0.5" in text
