@@ -2,12 +2,12 @@
 
 Evaluating and rendering compile a program per call; the policies of one study share a handful of them, so
 each is compiled once and kept, by what determines it (as ``heurl.study.execution.execute`` keeps its train
-programs): the algorithm, the task (its spec, and the folder its import paths resolve in, which the spec's
-``repr`` leaves out: ``code_folder``), the run's static hyperparameters, what the program does (``what``:
-its kind, episode count, deterministic flag), and the types of its arguments. What may differ between the
-runs that share a program (the policy's parameters, the float hyperparameters, the heuristic's parameters,
-the key) is an argument, never a constant folded into it, so a shared program gives each run the bits its
-own would.
+programs, by the same ``config.program_identity``): the algorithm, its static hyperparameters, the task
+(its spec, and the folder its import paths resolve in, which the spec's ``repr`` leaves out), what the
+program does (``what``: its kind, episode count, deterministic flag), and the types of its arguments.
+What may differ between the runs that share a program (the policy's parameters, the float
+hyperparameters, the heuristic's parameters, the key) is an argument, never a constant folded into it,
+so a shared program gives each run the bits its own would.
 """
 
 from __future__ import annotations
@@ -16,19 +16,16 @@ from collections.abc import Callable
 
 import jax
 
-from heurl.hyperparameters import static_part
 from heurl.policy.stored import StoredRun
-from heurl.study.file.config import code_folder
+from heurl.study.file.config import program_identity
 
 _programs: dict = {}  # compiled programs of this process, by program_key
 
 
 def program_key(run: StoredRun, what: tuple, args: tuple) -> tuple:
     """What the program ``what`` of ``run``'s policy, called with ``args``, depends on."""
-    task = run.task
-    return (run.spec.algorithm, code_folder(run.spec.algorithm, task.env, task.heuristic), repr(task.env),
-            repr(task.heuristic), static_part(run.spec.config), what, jax.tree.structure(args),
-            tuple(map(jax.typeof, jax.tree.leaves(args))))
+    return (program_identity(run.spec.algorithm, run.spec.config, run.task.env, run.task.heuristic), what,
+            jax.tree.structure(args), tuple(map(jax.typeof, jax.tree.leaves(args))))
 
 
 def compiled_program(run: StoredRun, what: tuple, function: Callable, *args):

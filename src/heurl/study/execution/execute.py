@@ -29,11 +29,10 @@ import numpy as np
 from heurl import envs
 from heurl.algos.registry import algorithm
 from heurl.algos.trained_policy import split_outputs
-from heurl.hyperparameters import static_part
 from heurl.study.execution import progress
 from heurl.study.execution.devices import XLA_CPU_THREADS, binding_queue
 from heurl.study.execution.pool_worker import worker_started
-from heurl.study.file.config import code_folder, heuristic_for
+from heurl.study.file.config import heuristic_for, program_identity
 from heurl.study.planning.plan import Chunk
 from heurl.study.storage.policies import TrainedRun
 from heurl.study.storage.store import RunResult
@@ -118,8 +117,7 @@ def train_chunk(chunk: Chunk) -> list[TrainedRun]:
 
     width = chunk_width(chunk)
     with progress.chunk_reports(chunk.chunk_id, chunk.batch / math.ceil(chunk.batch / width)) as reporting:
-        shape_key = (chunk.algorithm, static_part(chunk.runs[0].config), repr(chunk.env),
-                     code_folder(chunk.algorithm, chunk.env, chunk.heuristic), repr(chunk.heuristic),
+        shape_key = (program_identity(chunk.algorithm, chunk.runs[0].config, chunk.env, chunk.heuristic),
                      chunk.batch, width, reporting)
         start = time.perf_counter()
         if shape_key not in _programs:

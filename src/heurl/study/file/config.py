@@ -26,7 +26,7 @@ from heurl.errors import ConfigError, shown
 from heurl.heuristics.checks import check_heuristic, random_transitions
 from heurl.heuristics.registry import HEURISTICS, parse_heuristic
 from heurl.heuristics.scaled import scaled_spec
-from heurl.hyperparameters import param
+from heurl.hyperparameters import param, static_part
 from heurl.naming import is_import_path
 from heurl.parsing import check_keys, parse_dataclass, parse_field, parse_value, suggest
 from heurl.study.file import limits
@@ -411,6 +411,13 @@ def code_folder(algorithm_name: str, env: EnvSpec, heuristic) -> str | None:
     leaves it out, and programs of heurl's own code are shared wherever the study files are."""
     names = (algorithm_name, env.name, getattr(heuristic, "name", None))
     return env.folder if any(is_import_path(name) for name in names) else None
+
+
+def program_identity(algorithm_name: str, config, env: EnvSpec, heuristic) -> tuple:
+    """What a run's compiled programs depend on beyond their arguments' shapes: the algorithm, its static
+    hyperparameters, the task's environment and heuristic, and the folder their code is found in."""
+    return (algorithm_name, static_part(config), repr(env), code_folder(algorithm_name, env, heuristic),
+            repr(heuristic))
 
 
 def heuristic_for(spec, env, env_spec: EnvSpec, where: str = "heuristic"):
